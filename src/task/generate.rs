@@ -1,0 +1,1 @@
+//! The paper's benchmark cases (`shared/reference/cobos-study.md`).

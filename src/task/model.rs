@@ -1,0 +1,182 @@
+//! The task model: what a collaborative assembly job is, independent of any file format.
+//!
+//! Indices (`AgentIdx`, `TaskIdx`, ...) are positions in the owning [`TaskSet`]'s vectors;
+//! ids are the names the task file uses.
+
+use serde::{Deserialize, Serialize};
+
+/// Position of an agent in [`TaskSet::agents`].
+pub type AgentIdx = usize;
+/// Position of a task in [`TaskSet::tasks`].
+pub type TaskIdx = usize;
+/// Position of a resource in [`TaskSet::resources`].
+pub type ResourceIdx = usize;
+/// Position of a block in [`TaskSet::blocks`].
+pub type BlockIdx = usize;
+
+/// The three phases of every subtask (paper, section III.B).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    /// Picking parts and moving to the workspace.
+    Preparation,
+    /// Work in the (possibly shared) workspace.
+    Execution,
+    /// Leaving the workspace, tidying up.
+    Completion,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 3] = [Phase::Preparation, Phase::Execution, Phase::Completion];
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Preparation => "preparation",
+            Phase::Execution => "execution",
+            Phase::Completion => "completion",
+        }
+    }
+}
+
+/// One normal mode of a duration mixture, in seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mode {
+    pub mean: f64,
+    pub std: f64,
+    pub weight: f64,
+}
+
+/// A phase duration: a mixture of normal modes whose weights sum to 1.
+/// A fixed duration is one mode with `std = 0` and `weight = 1`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Duration {
+    pub modes: Vec<Mode>,
+}
+
+impl Duration {
+    pub fn fixed(seconds: f64) -> Self {
+        Duration {
+            modes: vec![Mode {
+                mean: seconds,
+                std: 0.0,
+                weight: 1.0,
+            }],
+        }
+    }
+
+    /// True when the duration is a single mode without spread.
+    pub fn is_fixed(&self) -> bool {
+        self.modes.len() == 1 && self.modes[0].std == 0.0
+    }
+
+    /// The mixture mean in seconds.
+    pub fn mean(&self) -> f64 {
+        self.modes.iter().map(|m| m.weight * m.mean).sum()
+    }
+}
+
+/// Per-phase values, indexed by [`Phase::index`].
+pub type PerPhase<T> = [T; 3];
+
+/// One agent that may do a task, with its durations and its rejection probability.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskOption {
+    pub agent: AgentIdx,
+    pub duration: PerPhase<Duration>,
+    /// Probability that this agent rejects the task when it is offered.
+    pub reject: f64,
+}
+
+/// One subtask: pick and place one block, say.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Task {
+    pub id: String,
+    /// Allowed agents in file order; more than one means the task is allocatable.
+    pub options: Vec<TaskOption>,
+    /// This task's execution starts no earlier than the end of each listed task's execution.
+    pub after: Vec<TaskIdx>,
+    pub block: Option<BlockIdx>,
+    /// Resources occupied by each phase (after merging `[defaults]`).
+    pub resources: PerPhase<Vec<ResourceIdx>>,
+}
+
+impl Task {
+    pub fn option_for(&self, agent: AgentIdx) -> Option<&TaskOption> {
+        self.options.iter().find(|o| o.agent == agent)
+    }
+
+    pub fn is_allocatable(&self) -> bool {
+        self.options.len() > 1
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BlockShape {
+    Brick,
+    Cube,
+    Cylinder,
+}
+
+impl BlockShape {
+    pub fn name(self) -> &'static str {
+        match self {
+            BlockShape::Brick => "brick",
+            BlockShape::Cube => "cube",
+            BlockShape::Cylinder => "cylinder",
+        }
+    }
+}
+
+/// A 3D-printed block for the digital twin.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Block {
+    pub id: String,
+    pub shape: BlockShape,
+    /// Metres (x, y, z); for a cylinder `[diameter, diameter, height]`.
+    pub size: [f64; 3],
+    pub color: String,
+    /// x, y, z of the bottom centre and yaw (rad), table frame.
+    pub start: [f64; 4],
+    pub goal: [f64; 4],
+}
+
+/// A whole collaborative job: the validated content of one task file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskSet {
+    pub name: String,
+    pub description: String,
+    /// Display order.
+    pub agents: Vec<String>,
+    pub resources: Vec<String>,
+    pub tasks: Vec<Task>,
+    pub blocks: Vec<Block>,
+}
+
+impl TaskSet {
+    pub fn task_index(&self, id: &str) -> Option<TaskIdx> {
+        self.tasks.iter().position(|t| t.id == id)
+    }
+
+    pub fn agent_index(&self, name: &str) -> Option<AgentIdx> {
+        self.agents.iter().position(|a| a == name)
+    }
+
+    pub fn resource_index(&self, name: &str) -> Option<ResourceIdx> {
+        self.resources.iter().position(|r| r == name)
+    }
+
+    /// Number of tasks with more than one allowed agent.
+    pub fn allocatable_count(&self) -> usize {
+        self.tasks.iter().filter(|t| t.is_allocatable()).count()
+    }
+
+    /// Number of `after` edges.
+    pub fn edge_count(&self) -> usize {
+        self.tasks.iter().map(|t| t.after.len()).sum()
+    }
+}
