@@ -4,6 +4,7 @@
 //! built from a [`TaskSet`](crate::task::TaskSet), planning parameters and the frozen observed
 //! past. Solvers implement [`Solver`]; [`validate`] checks any schedule independently of them.
 
+pub mod bounds;
 pub mod brute;
 pub mod cp;
 pub mod exact;
