@@ -9,14 +9,14 @@ pub fn root_bound(problem: &Problem) -> i64 {
     let mut makespan = now;
     let mut penalty = 0;
     for t in &problem.tasks {
-        let best = t
-            .agents
-            .iter()
-            .map(|ta| t.times(ta, t.release(ta, now), now).end)
+        // Earliest timing of each agent choice on its own; the task's length there is minimal too.
+        let earliest = t.agents.iter().map(|ta| (ta, t.times(ta, t.release(ta, now), now)));
+        let end = earliest.clone().map(|(_, tt)| tt.end).min().unwrap_or(now);
+        makespan = makespan.max(end);
+        penalty += earliest
+            .map(|(ta, tt)| ta.penalty * (tt.end - tt.start))
             .min()
-            .unwrap_or(now);
-        makespan = makespan.max(best);
-        penalty += t.agents.iter().map(|ta| ta.penalty * ta.total()).min().unwrap_or(0);
+            .unwrap_or(0);
     }
     Problem::objective_units(makespan, penalty)
 }
