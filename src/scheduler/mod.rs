@@ -8,7 +8,6 @@ pub mod bounds;
 pub mod brute;
 pub mod cp;
 pub mod exact;
-pub mod greedy;
 pub mod problem;
 pub mod schedule;
 pub mod validate;

@@ -100,14 +100,22 @@ pub fn validate(problem: &Problem, schedule: &Schedule) -> Result<Evaluation, Ve
                 for k in 0..3 {
                     fact[i][k] = seen[k].is_some();
                 }
-                // The phase under way (first unseen end) lasts at least as planned and until now;
-                // later phases last exactly as planned.
+                // The phase under way (first unseen end): a preparation lasts at least as
+                // planned and until now (its execution may wait); an execution or completion
+                // ends as planned, or now if that has passed. Later phases last as planned.
                 if let Some(open) = (1..4).find(|&k| seen[k].is_none()) {
                     let k = open - 1;
-                    if bounds[open] - bounds[k] < ta.dur[k] || bounds[open] < now {
+                    let earliest = (bounds[k] + ta.dur[k]).max(now);
+                    let ok = if k == 0 {
+                        bounds[open] >= earliest
+                    } else {
+                        bounds[open] == earliest
+                    };
+                    if !ok {
                         say(format!(
-                            "{id}: phase {k} under way ends at {}, before its plan or now ({now})",
-                            bounds[open]
+                            "{id}: phase {k} under way ends at {}, expected {}{earliest}",
+                            bounds[open],
+                            if k == 0 { "at least " } else { "" }
                         ));
                     }
                     for k in open..3 {

@@ -1,0 +1,88 @@
+//! The exact scheduler against exhaustive enumeration, the validator and the general solver.
+
+mod support;
+
+use std::time::Duration;
+
+use proptest::prelude::*;
+use tandem::scheduler::brute::brute_force;
+use tandem::scheduler::exact::ExactSearch;
+use tandem::scheduler::{
+    Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate,
+};
+use tandem::task::generate;
+
+fn params(lambda: f64) -> PlanParams {
+    PlanParams {
+        lambda,
+        tick: 1.0,
+        estimate: Estimate::Mean,
+    }
+}
+
+fn settings(ms: u64) -> SolveSettings {
+    SolveSettings {
+        time_limit: Duration::from_millis(ms),
+        incumbent: None,
+    }
+}
+
+/// Solves with the exact search and checks it against brute force and the validator.
+fn check_against_brute(problem: &Problem) -> Result<(), TestCaseError> {
+    let exact = ExactSearch::default().solve(problem, &settings(10_000));
+    let reference = brute_force(problem);
+    match reference {
+        None => prop_assert_eq!(exact.status, Status::Infeasible),
+        Some((best, _)) => {
+            prop_assert_eq!(exact.status, Status::Optimal);
+            prop_assert_eq!(exact.objective, Some(best), "exact differs from brute force");
+            prop_assert_eq!(exact.bound, best);
+            let schedule = exact.schedule.as_ref().expect("optimal has a schedule");
+            let eval = validate(problem, schedule).map_err(|v| {
+                TestCaseError::fail(format!("invalid schedule: {v:?}"))
+            })?;
+            prop_assert_eq!(eval.objective, best);
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
+
+    #[test]
+    fn exact_equals_brute_force_offline(n in 1usize..=7, seed in any::<u64>(), lambda in prop::sample::select(vec![0.0, 1.0])) {
+        let set = support::small_set(n, seed, support::Shape::default());
+        let problem = Problem::new(&set, &params(lambda)).expect("valid problem");
+        check_against_brute(&problem)?;
+    }
+
+    #[test]
+    fn exact_equals_brute_force_with_frozen_past(n in 1usize..=7, seed in any::<u64>(), lambda in prop::sample::select(vec![0.0, 1.0])) {
+        let set = support::small_set(n, seed, support::Shape::default());
+        let offline = Problem::new(&set, &params(lambda)).expect("valid problem");
+        let plan = ExactSearch::default().solve(&offline, &settings(10_000));
+        let plan = plan.schedule.expect("offline problems are feasible");
+        let frozen = support::frozen_from(&plan, seed);
+        let problem = Problem::with_frozen(&set, &params(lambda), &frozen).expect("valid frozen past");
+        check_against_brute(&problem)?;
+    }
+}
+
+#[test]
+fn every_schedule_of_paper_sized_instances_is_valid() {
+    for (n, count) in [(16, 6), (24, 4), (40, 3)] {
+        for seed in 0..count {
+            let set = generate::random_instance(n, seed);
+            for lambda in [0.0, 1.0] {
+                let problem = Problem::new(&set, &params(lambda)).expect("valid problem");
+                let sol = ExactSearch::default().solve(&problem, &settings(200));
+                assert!(matches!(sol.status, Status::Optimal | Status::Feasible));
+                let schedule = sol.schedule.as_ref().expect("a schedule");
+                let eval = validate(&problem, schedule).expect("valid schedule");
+                assert_eq!(Some(eval.objective), sol.objective);
+                assert!(sol.bound <= eval.objective);
+            }
+        }
+    }
+}
