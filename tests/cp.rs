@@ -1,0 +1,332 @@
+//! The CP solver against hand-computed optima, the frozen past and the time limit.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use tandem::scheduler::cp::CpSolver;
+use tandem::scheduler::{
+    Estimate, Frozen, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Solution, SolveSettings,
+    Solver, Status, validate,
+};
+use tandem::task::{Duration as Dur, Task, TaskOption, TaskSet};
+
+const ROBOT: usize = 0;
+const HUMAN: usize = 1;
+const AREA: usize = 0;
+
+/// One allowed agent: its phase seconds and its rejection probability.
+fn opt(agent: usize, [p, e, c]: [f64; 3], reject: f64) -> TaskOption {
+    TaskOption {
+        agent,
+        duration: [Dur::fixed(p), Dur::fixed(e), Dur::fixed(c)],
+        reject,
+    }
+}
+
+fn task(id: &str, options: Vec<TaskOption>, after: Vec<usize>, execution_uses: Vec<usize>) -> Task {
+    Task {
+        id: id.into(),
+        options,
+        after,
+        block: None,
+        resources: [vec![], execution_uses, vec![]],
+    }
+}
+
+fn set(tasks: Vec<Task>) -> TaskSet {
+    TaskSet {
+        name: "test".into(),
+        description: String::new(),
+        agents: vec!["robot".into(), "human".into()],
+        resources: vec!["assembly_area".into()],
+        tasks,
+        blocks: vec![],
+    }
+}
+
+fn params(lambda: f64) -> PlanParams {
+    PlanParams {
+        lambda,
+        tick: 1.0,
+        estimate: Estimate::Mean,
+    }
+}
+
+fn solve(problem: &Problem, limit: Duration) -> Solution {
+    let settings = SolveSettings {
+        time_limit: limit,
+        incumbent: None,
+    };
+    let sol = CpSolver.solve(problem, &settings);
+    check(problem, &sol);
+    sol
+}
+
+/// Every returned schedule is valid and scores the reported objective.
+fn check(problem: &Problem, sol: &Solution) {
+    if let Some(s) = &sol.schedule {
+        let ev = validate(problem, s).unwrap_or_else(|v| panic!("invalid schedule: {v:?}"));
+        assert_eq!(Some(ev.objective), sol.objective);
+        assert!(sol.bound <= ev.objective);
+    }
+}
+
+fn optimal(problem: &Problem) -> Solution {
+    let sol = solve(problem, Duration::from_secs(10));
+    assert_eq!(sol.status, Status::Optimal);
+    assert_eq!(sol.objective, Some(sol.bound));
+    sol
+}
+
+#[test]
+fn one_agent_serializes_two_tasks() {
+    let ts = set(vec![
+        task("a", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
+        task("b", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
+    ]);
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    assert_eq!(sol.makespan(), Some(8));
+    assert_eq!(sol.objective, Some(8 * OBJECTIVE_SCALE));
+}
+
+#[test]
+fn shared_area_interleaves_two_agents() {
+    // Both prepare in parallel; one executes in [2, 5), the other waits until 5 and ends at 9.
+    let ts = set(vec![
+        task(
+            "a",
+            vec![opt(ROBOT, [2.0, 3.0, 1.0], 0.0)],
+            vec![],
+            vec![AREA],
+        ),
+        task(
+            "b",
+            vec![opt(HUMAN, [2.0, 3.0, 1.0], 0.0)],
+            vec![],
+            vec![AREA],
+        ),
+    ]);
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    assert_eq!(sol.makespan(), Some(9));
+}
+
+#[test]
+fn precedence_waits_for_execution_end() {
+    // b executes after a's execution [1, 3): b = [2, 3) prep, [3, 5) exec, end 6.
+    let ts = set(vec![
+        task("a", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
+        task("b", vec![opt(HUMAN, [1.0, 2.0, 1.0], 0.0)], vec![0], vec![]),
+    ]);
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    assert_eq!(sol.makespan(), Some(6));
+    let s = sol.schedule.clone().unwrap();
+    assert!(s.tasks[1].execution_start >= s.tasks[0].completion_start);
+}
+
+#[test]
+fn allocatable_task_goes_to_faster_agent() {
+    let ts = set(vec![task(
+        "a",
+        vec![
+            opt(ROBOT, [1.0, 5.0, 1.0], 0.0),
+            opt(HUMAN, [1.0, 2.0, 1.0], 0.0),
+        ],
+        vec![],
+        vec![],
+    )]);
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    assert_eq!(sol.makespan(), Some(4));
+    assert_eq!(sol.schedule.unwrap().tasks[0].agent, HUMAN);
+}
+
+#[test]
+fn rejection_penalty_moves_task_to_reliable_agent() {
+    // Human: 4 ticks + 1.0 * 0.5 * 4 = 6; robot: 5 ticks, no penalty.
+    let ts = set(vec![task(
+        "a",
+        vec![
+            opt(ROBOT, [1.0, 3.0, 1.0], 0.0),
+            opt(HUMAN, [1.0, 2.0, 1.0], 0.5),
+        ],
+        vec![],
+        vec![],
+    )]);
+    let sol = optimal(&Problem::new(&ts, &params(1.0)).unwrap());
+    assert_eq!(sol.schedule.as_ref().unwrap().tasks[0].agent, ROBOT);
+    assert_eq!(sol.objective, Some(5 * OBJECTIVE_SCALE));
+    // With no weight on rejection the human's speed wins.
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    assert_eq!(sol.schedule.unwrap().tasks[0].agent, HUMAN);
+}
+
+fn observed(agent: usize, start: i64, times: [Option<i64>; 3]) -> Observed {
+    Observed {
+        agent,
+        start,
+        execution_start: times[0],
+        completion_start: times[1],
+        end: times[2],
+    }
+}
+
+#[test]
+fn frozen_past_is_respected() {
+    let ts = set(vec![
+        task(
+            "done",
+            vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)],
+            vec![],
+            vec![AREA],
+        ),
+        task(
+            "executing",
+            vec![opt(HUMAN, [1.0, 10.0, 1.0], 0.0)],
+            vec![],
+            vec![AREA],
+        ),
+        task(
+            "preparing",
+            vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)],
+            vec![],
+            vec![AREA],
+        ),
+    ]);
+    let frozen = Frozen {
+        now: 6,
+        observed: BTreeMap::from([
+            (0, observed(ROBOT, 0, [Some(1), Some(3), Some(4)])),
+            (1, observed(HUMAN, 0, [Some(2), None, None])),
+            (2, observed(ROBOT, 5, [None, None, None])),
+        ]),
+    };
+    let problem = Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap();
+    let sol = optimal(&problem);
+    let s = sol.schedule.clone().unwrap();
+    // The area is held by "executing" until 12; "preparing" keeps its start and waits.
+    assert_eq!(s.tasks[1].completion_start, 12);
+    assert_eq!((s.tasks[2].start, s.tasks[2].execution_start), (5, 12));
+    assert_eq!(s.tasks[0].end, 4);
+    assert_eq!(sol.makespan(), Some(15));
+}
+
+#[test]
+fn execution_under_way_stretches_to_now() {
+    let ts = set(vec![
+        task(
+            "executing",
+            vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)],
+            vec![],
+            vec![],
+        ),
+        task(
+            "next",
+            vec![opt(ROBOT, [1.0, 1.0, 1.0], 0.0)],
+            vec![],
+            vec![],
+        ),
+    ]);
+    let frozen = Frozen {
+        now: 5,
+        observed: BTreeMap::from([(0, observed(ROBOT, 0, [Some(1), None, None]))]),
+    };
+    let sol = optimal(&Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap());
+    let s = sol.schedule.clone().unwrap();
+    assert_eq!((s.tasks[0].completion_start, s.tasks[0].end), (5, 6));
+    assert_eq!(s.tasks[1].start, 6);
+    assert_eq!(sol.makespan(), Some(9));
+}
+
+#[test]
+fn preparing_task_blocked_by_unstarted_predecessor_is_infeasible() {
+    // "b" holds the robot until it ends, but its execution needs "a", which only the robot can do.
+    let ts = set(vec![
+        task("a", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
+        task("b", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![0], vec![]),
+    ]);
+    let frozen = Frozen {
+        now: 1,
+        observed: BTreeMap::from([(1, observed(ROBOT, 0, [None, None, None]))]),
+    };
+    let sol = solve(
+        &Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap(),
+        Duration::from_secs(10),
+    );
+    assert_eq!(sol.status, Status::Infeasible);
+    assert!(sol.schedule.is_none());
+}
+
+#[test]
+fn optimal_incumbent_is_proven() {
+    let ts = random_set(8, 3);
+    let problem = Problem::new(&ts, &params(1.0)).unwrap();
+    let first = optimal(&problem);
+    let settings = SolveSettings {
+        time_limit: Duration::from_secs(10),
+        incumbent: first.schedule.clone(),
+    };
+    let again = CpSolver.solve(&problem, &settings);
+    check(&problem, &again);
+    assert_eq!(again.status, Status::Optimal);
+    assert_eq!(again.objective, first.objective);
+    assert_eq!(again.stats.solutions, 0);
+}
+
+#[test]
+fn small_random_instances_are_solved_to_optimality() {
+    for seed in 0..6 {
+        let ts = random_set(7, seed);
+        for lambda in [0.0, 1.0] {
+            let problem = Problem::new(&ts, &params(lambda)).unwrap();
+            let sol = optimal(&problem);
+            assert!(sol.stats.solutions >= 1);
+        }
+    }
+}
+
+#[test]
+fn time_limit_is_respected() {
+    let ts = random_set(30, 11);
+    let problem = Problem::new(&ts, &params(1.0)).unwrap();
+    let limit = Duration::from_millis(20);
+    let t0 = Instant::now();
+    let sol = solve(&problem, limit);
+    let elapsed = t0.elapsed();
+    assert!(
+        elapsed < limit + Duration::from_millis(50),
+        "took {elapsed:?}"
+    );
+    assert!(matches!(
+        sol.status,
+        Status::Feasible | Status::Unknown | Status::Optimal
+    ));
+}
+
+/// A deterministic random job: two agents, one shared area, some allocatable tasks, a sparse
+/// precedence DAG (edges only to earlier tasks).
+fn random_set(n: usize, seed: u64) -> TaskSet {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut next = move |m: u64| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state % m
+    };
+    let mut tasks = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut dur = || [1 + next(4), 1 + next(6), next(3)].map(|s| s as f64);
+        let options = match dur()[2] as u64 {
+            0 => vec![opt(ROBOT, dur(), 0.0)],
+            1 => vec![opt(HUMAN, dur(), 0.1)],
+            _ => {
+                let (a, b, reject) = (dur(), dur(), dur()[2] / 4.0);
+                vec![opt(ROBOT, a, 0.0), opt(HUMAN, b, reject)]
+            }
+        };
+        let after = (0..i).filter(|_| next(n as u64) < 2).collect();
+        let uses = if next(3) > 0 { vec![AREA] } else { vec![] };
+        tasks.push(task(&format!("t{i:02}"), options, after, uses));
+    }
+    set(tasks)
+}
