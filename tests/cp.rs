@@ -13,6 +13,7 @@ use tandem::task::{Duration as Dur, Task, TaskOption, TaskSet};
 const ROBOT: usize = 0;
 const HUMAN: usize = 1;
 const AREA: usize = 0;
+const STORAGE: usize = 1;
 
 /// One allowed agent: its phase seconds and its rejection probability.
 fn opt(agent: usize, [p, e, c]: [f64; 3], reject: f64) -> TaskOption {
@@ -326,7 +327,126 @@ fn random_set(n: usize, seed: u64) -> TaskSet {
         };
         let after = (0..i).filter(|_| next(n as u64) < 2).collect();
         let uses = if next(3) > 0 { vec![AREA] } else { vec![] };
-        tasks.push(task(&format!("t{i:02}"), options, after, uses));
+        let mut t = task(&format!("t{i:02}"), options, after, uses);
+        // Some preparations and completions pass through the shared storage.
+        for k in [0, 2] {
+            if next(4) == 0 {
+                t.resources[k].push(STORAGE);
+            }
+        }
+        tasks.push(t);
     }
-    set(tasks)
+    let mut ts = set(tasks);
+    ts.resources.push("shared_storage".into());
+    ts
+}
+
+/// Solve times by size (run with `--ignored --nocapture`).
+#[test]
+#[ignore]
+fn measure_solve_times() {
+    for n in [10, 15, 20, 25, 30, 40] {
+        for seed in 0..3 {
+            let problem = Problem::new(&random_set(n, 300 + seed), &params(1.0)).unwrap();
+            let sol = solve(&problem, Duration::from_secs(10));
+            println!(
+                "n={n} seed={seed} {:?} {:.1} ms objective {:?} bound {} gap {:.3} solutions {} nodes {}",
+                sol.status,
+                sol.solve_ms(),
+                sol.objective_ticks(),
+                sol.lower_bound_ticks(),
+                sol.gap().unwrap_or(1.0),
+                sol.stats.solutions,
+                sol.stats.nodes
+            );
+        }
+    }
+}
+
+/// The least objective over every agent choice and execution start, by enumeration.
+fn brute_force(problem: &Problem) -> Option<i64> {
+    let horizon = problem.horizon();
+    let mut best = None;
+    let mut pick = vec![(0usize, 0i64); problem.tasks.len()];
+    fn go(
+        problem: &Problem,
+        i: usize,
+        horizon: i64,
+        pick: &mut Vec<(usize, i64)>,
+        best: &mut Option<i64>,
+    ) {
+        if i == problem.tasks.len() {
+            let tasks = problem
+                .tasks
+                .iter()
+                .zip(pick.iter())
+                .map(|(t, &(o, x))| t.times(&t.agents[o], x, problem.now))
+                .collect();
+            if let Ok(ev) = validate(problem, &tandem::scheduler::Schedule { tasks }) {
+                *best = Some(best.map_or(ev.objective, |b: i64| b.min(ev.objective)));
+            }
+            return;
+        }
+        let task = &problem.tasks[i];
+        for (o, ta) in task.agents.iter().enumerate() {
+            let release = task.release(ta, problem.now);
+            for x in release..=horizon {
+                pick[i] = (o, x);
+                go(problem, i + 1, horizon, pick, best);
+            }
+        }
+    }
+    go(problem, 0, horizon, &mut pick, &mut best);
+    best
+}
+
+#[test]
+fn optimum_matches_brute_force_on_tiny_instances() {
+    for seed in 0..12 {
+        let ts = random_set(3, 100 + seed);
+        for lambda in [0.0, 2.0] {
+            let problem = Problem::new(&ts, &params(lambda)).unwrap();
+            let sol = optimal(&problem);
+            assert_eq!(
+                sol.objective,
+                brute_force(&problem),
+                "seed {seed} lambda {lambda}"
+            );
+        }
+    }
+}
+
+/// Observes an optimal plan exactly up to `now`: re-planning must find the same objective.
+#[test]
+fn replanning_an_observed_optimal_plan_keeps_its_objective() {
+    for seed in 0..8 {
+        let ts = random_set(8, 200 + seed);
+        let offline = Problem::new(&ts, &params(1.0)).unwrap();
+        let first = optimal(&offline);
+        let plan = first.schedule.clone().unwrap();
+        for now in [
+            plan.makespan() / 3,
+            plan.makespan() / 2,
+            plan.makespan() - 1,
+        ] {
+            let seen = |t: i64| (t <= now).then_some(t);
+            let observed = plan
+                .tasks
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.start <= now)
+                .map(|(i, t)| {
+                    let exec = seen(t.execution_start);
+                    let compl = exec.and(seen(t.completion_start));
+                    let end = compl.and(seen(t.end));
+                    (i, observed(t.agent, t.start, [exec, compl, end]))
+                })
+                .collect();
+            let frozen = Frozen { now, observed };
+            let online = Problem::with_frozen(&ts, &params(1.0), &frozen).unwrap();
+            assert!(validate(&online, &plan).is_ok(), "seed {seed} now {now}");
+            let again = optimal(&online);
+            assert_eq!(again.objective, first.objective, "seed {seed} now {now}");
+        }
+    }
 }
