@@ -378,6 +378,18 @@ fn build(
         }
     }
     let makespan = model.new_int_decision(0..=horizon.max(0));
+    // Redundant energy cuts: huub's cumulative reasons by time tables only, which says little
+    // while choices are open. Decision intervals of one agent or resource are disjoint and lie in
+    // [now, makespan], so their chosen lengths add up to at most makespan - now.
+    for decisions in agent_decisions.iter().chain(&resource_decisions) {
+        if decisions.len() > 1 {
+            let mut energy = IntLinearExp::from(0);
+            for d in decisions {
+                energy += d.present.map_or(View::from(1), View::from) * d.dur;
+            }
+            model.linear(energy).le(makespan + (-now)).post()?;
+        }
+    }
     if !ends.is_empty() {
         model.maximum(ends).result(makespan).post()?;
     } else {
