@@ -14,7 +14,8 @@ use huub::model::View;
 use huub::model::expressions::IntLinearExp;
 use huub::solver::branchers::{DecisionSelection, DomainSelection, IntBrancher};
 use huub::solver::{
-    self, Solver as HuubSolver, Status as HuubStatus, TerminationSignal, Valuation,
+    self, SearchStrategy, Solver as HuubSolver, Status as HuubStatus, SwitchTrigger,
+    TerminationSignal, Valuation,
 };
 
 use super::{
@@ -522,7 +523,7 @@ impl CpSolver {
         out: &mut Solution,
         proven_nothing_better: impl Fn(&mut Solution),
     ) {
-        let lowered: Result<(HuubSolver, _), _> = built.model.lower().to_solver();
+        let lowered: Result<(HuubSolver, _), _> = built.model.lower().restart(true).to_solver();
         let Ok((mut slv, map)) = lowered else {
             // Lowering fails only on a root conflict.
             proven_nothing_better(out);
@@ -559,6 +560,9 @@ impl CpSolver {
             DecisionSelection::Smallest,
             DomainSelection::IndomainMin,
         );
+        // Alternating with the SAT heuristic (measured on random 20-40 task jobs) proves optimality
+        // far more often than the list-schedule brancher alone.
+        slv.set_search_strategy(SearchStrategy::Interleaved(SwitchTrigger::Conflicts(500)));
         slv.set_terminate_callback(Some(move || {
             if Instant::now() >= deadline {
                 TerminationSignal::Terminate
