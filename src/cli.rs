@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::task;
+use crate::scheduler::{self, PlanParams};
+use crate::{bench, task};
 
 /// Exit code for unusable input (bad task file, bad arguments).
 pub const EXIT_BAD_INPUT: u8 = 2;
@@ -125,6 +126,46 @@ pub fn run() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), CliError> {
     match command {
         Command::Check { files } => check(&files),
+        Command::Bench {
+            what:
+                BenchCommand::Solver {
+                    files,
+                    instances,
+                    sizes,
+                    time_limit,
+                    lambda,
+                    solver,
+                    seed,
+                },
+        } => {
+            let solver = scheduler::solver_by_name(&solver)
+                .ok_or_else(|| CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)")))?;
+            let params = PlanParams {
+                lambda: check_lambda(lambda)?,
+                ..PlanParams::default()
+            };
+            let limit = time_limit_arg(time_limit)?;
+            let mut groups = bench::default_groups(&sizes, instances, seed);
+            if !files.is_empty() {
+                let sets = files
+                    .iter()
+                    .map(|f| task::load(f))
+                    .collect::<Result<Vec<_>, _>>()?;
+                groups.insert(0, bench::Group { name: "files".into(), sets });
+            }
+            let mut rows = Vec::new();
+            for g in &groups {
+                let row = bench::run_group(g, solver.as_ref(), &params, limit).map_err(CliError::bad_input)?;
+                eprintln!("{}: done", g.name);
+                rows.push(row);
+            }
+            println!("solver {}, lambda {}, time limit {} s, single thread", solver.name(), params.lambda, time_limit);
+            print!("{}", bench::table(&rows));
+            if rows.iter().any(|r| r.invalid > 0) {
+                return Err(CliError { code: 1, message: "the validator rejected a schedule".into() });
+            }
+            Ok(())
+        }
         _ => Err(CliError {
             code: 1,
             message: "not available yet".into(),
@@ -162,4 +203,17 @@ fn check(files: &[PathBuf]) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+fn check_lambda(lambda: f64) -> Result<f64, CliError> {
+    if lambda.is_finite() && lambda >= 0.0 {
+        Ok(lambda)
+    } else {
+        Err(CliError::bad_input(format!("--lambda must be finite and >= 0, got {lambda}")))
+    }
+}
+
+fn time_limit_arg(seconds: f64) -> Result<std::time::Duration, CliError> {
+    std::time::Duration::try_from_secs_f64(seconds)
+        .map_err(|_| CliError::bad_input(format!("--time-limit must be a non-negative number of seconds, got {seconds}")))
 }

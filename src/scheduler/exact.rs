@@ -81,8 +81,7 @@ impl Solver for ExactSearch {
         {
             search.best = Some((eval.objective, inc.clone()));
         }
-        let root = search.root.clone();
-        let bound = search.dfs(&root, 0);
+        let bound = search.run();
         let timed_out = search.timed_out;
         let stats = SearchStats {
             nodes: search.nodes,
@@ -199,21 +198,42 @@ struct Open {
     min_completion: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// A partial schedule: which open tasks are placed, and what they leave behind. The placed
+/// tasks' times live on the search path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Node {
     placed: u128,
     agent_free: [i64; MAX_AGENTS],
     resource_free: [i64; MAX_RESOURCES],
     penalty: i64,
-    /// x (execution start) and choice per open task; set once placed.
-    x: Vec<i64>,
-    choice: Vec<u8>,
+    /// Sums over the unplaced tasks, kept incrementally for the bounds.
+    area_work: i64,
+    fixed_load: [i64; MAX_AGENTS],
+    penalty_floor: i64,
+}
+
+/// Per open task, what the bounds need.
+#[derive(Clone, Copy, Debug)]
+struct Work {
+    /// Shortest task length on each agent (INF where not allowed).
+    on: [i64; MAX_AGENTS],
+    /// Smallest penalty on each agent (units).
+    penalty_on: [i64; MAX_AGENTS],
+    min_penalty: i64,
+    /// Two agents in the problem and both allowed: split fractionally in the bounds.
+    flexible: bool,
 }
 
 struct Search<'a> {
     problem: &'a Problem,
     shape: Shape,
     open: Vec<Open>,
+    work: Vec<Work>,
+    /// Flexible tasks by the ratio of their work on agent 0 to agent 1.
+    by_ratio: Vec<usize>,
+    /// Flexible tasks by the price of agent 0's time at which they switch to agent 1.
+    by_switch: Vec<usize>,
+    has_edges: bool,
     /// Fixed times of the tasks whose execution was observed.
     fixed: Vec<Option<TaskTimes>>,
     root: Node,
@@ -225,8 +245,21 @@ struct Search<'a> {
     order: Vec<usize>,
     n_agents: usize,
     n_resources: usize,
+    /// (open task, choice, execution start) of the placed tasks, in execution order.
+    path: Vec<(usize, usize, i64)>,
     best: Option<(i64, Schedule)>,
     memo: Memo,
+    /// This pass explores nodes whose bound is at most this; `deferred` is the smallest
+    /// bound it left for the next pass.
+    threshold: i64,
+    deferred: i64,
+    /// Stop the pass at its first complete schedule (the opening dive).
+    first_only: bool,
+    /// Integer two-agent splits of flexible work, per set of unplaced flexible tasks.
+    splits: HashMap<u128, Vec<i64>, BuildHasherDefault<SetHasher>>,
+    flexible_mask: u128,
+    /// Child buffers per depth.
+    kids: Vec<Vec<(i64, i64, usize, usize, Node)>>,
     deadline: Instant,
     timed_out: bool,
     nodes: u64,
@@ -270,8 +303,7 @@ impl<'a> Search<'a> {
             let Some(tt) = f else { continue };
             let t = &problem.tasks[i];
             agent_free[tt.agent] = agent_free[tt.agent].max(tt.end);
-            let obs = t.observed.expect("fixed tasks are observed");
-            let seen = [true, true, obs.completion_start.is_some()];
+            let seen = [true, true, t.observed.is_some_and(|o| o.completion_start.is_some())];
             for k in 0..3 {
                 let (a, b) = tt.phase(k);
                 if b > a && t.uses[k] != 0 {
@@ -355,28 +387,78 @@ impl<'a> Search<'a> {
                 .unwrap_or(0);
             open[k].tail = own.max(succ);
         }
-        let m = open.len();
-        let root = Node {
+        let n_agents = problem.agents.len();
+        let work: Vec<Work> = open
+            .iter()
+            .map(|o| {
+                let mut w = Work {
+                    on: [INF; MAX_AGENTS],
+                    penalty_on: [INF; MAX_AGENTS],
+                    min_penalty: INF,
+                    flexible: n_agents == 2 && o.choices.len() == 2 && !o.holder,
+                };
+                for ch in &o.choices {
+                    // A task under way is at least as long as its earliest finish makes it.
+                    let len = if o.holder {
+                        ch.release + ch.dur[1] + ch.dur[2] - o.observed_start
+                    } else {
+                        ch.dur.iter().sum()
+                    };
+                    w.on[ch.agent] = w.on[ch.agent].min(len);
+                    w.penalty_on[ch.agent] = w.penalty_on[ch.agent].min(ch.penalty * len);
+                    w.min_penalty = w.min_penalty.min(ch.penalty * len);
+                }
+                w
+            })
+            .collect();
+        let mut by_ratio: Vec<usize> = (0..open.len()).filter(|&k| work[k].flexible).collect();
+        by_ratio.sort_by(|&a, &b| (work[a].on[0] * work[b].on[1]).cmp(&(work[b].on[0] * work[a].on[1])));
+        let mut by_switch = by_ratio.clone();
+        by_switch.sort_by(|&a, &b| switch_price(&work[a]).total_cmp(&switch_price(&work[b])));
+        let mut root = Node {
             placed: 0,
             agent_free,
             resource_free,
             penalty: 0,
-            x: vec![0; m],
-            choice: vec![0; m],
+            area_work: 0,
+            fixed_load: [0; MAX_AGENTS],
+            penalty_floor: 0,
         };
+        for (k, o) in open.iter().enumerate() {
+            root.area_work += o.min_exec;
+            root.penalty_floor += work[k].min_penalty;
+            if !work[k].flexible && !o.holder && o.choices.len() == 1 {
+                root.fixed_load[o.choices[0].agent] += work[k].on[o.choices[0].agent];
+            }
+        }
+        let has_edges = open.iter().any(|o| o.preds != 0);
+        let flexible_mask = (0..open.len())
+            .filter(|&k| work[k].flexible)
+            .fold(0u128, |m, k| m | 1 << k);
         Ok(Search {
             problem,
             shape,
             open,
+            work,
+            by_ratio,
+            by_switch,
+            has_edges,
             fixed,
             root,
             agent_holder,
             resource_holders,
             order,
-            n_agents: problem.agents.len(),
+            n_agents,
             n_resources: problem.resources.len(),
+            path: Vec::new(),
             best: None,
             memo: Memo::default(),
+            threshold: INF,
+            deferred: INF,
+            first_only: false,
+            splits: HashMap::default(),
+            flexible_mask,
+            kids: vec![Vec::new(); problem.tasks.len() + 1],
             deadline,
             timed_out: false,
             nodes: 0,
@@ -399,9 +481,8 @@ impl<'a> Search<'a> {
         let others = node.placed | 1 << k;
         let [p, e, c] = choice.dur;
         let mut x = choice.release;
-        if o.holder {
-            // Its preparation is under way; it is first on its agent already.
-        } else {
+        if !o.holder {
+            // (A task under way is first on its agent already.)
             if self.agent_holder[choice.agent] & !others != 0 {
                 return None;
             }
@@ -426,12 +507,9 @@ impl<'a> Search<'a> {
         let o = &self.open[k];
         let ch = &o.choices[ci];
         let task = &self.problem.tasks[o.task];
-        let ta = &task.agents[ch.option];
-        let tt = task.times(ta, x, self.problem.now);
-        let mut next = node.clone();
+        let tt = task.times(&task.agents[ch.option], x, self.problem.now);
+        let mut next = *node;
         next.placed |= 1 << k;
-        next.x[k] = x;
-        next.choice[k] = ci as u8;
         next.agent_free[ch.agent] = tt.end;
         for phase in 0..3 {
             let (a, b) = tt.phase(phase);
@@ -443,6 +521,11 @@ impl<'a> Search<'a> {
             }
         }
         next.penalty += ch.penalty * (tt.end - tt.start);
+        next.area_work -= o.min_exec;
+        next.penalty_floor -= self.work[k].min_penalty;
+        if !self.work[k].flexible && !o.holder && o.choices.len() == 1 {
+            next.fixed_load[ch.agent] -= self.work[k].on[ch.agent];
+        }
         next
     }
 
@@ -450,72 +533,163 @@ impl<'a> Search<'a> {
     fn lower_bound(&self, node: &Node) -> i64 {
         let unplaced = self.all_placed() & !node.placed;
         let now = self.problem.now;
-        let makespan_now = node.agent_free[..self.n_agents]
-            .iter()
-            .copied()
-            .max()
-            .unwrap_or(0);
-        let mut makespan = makespan_now.max(now);
-        let mut penalty = node.penalty;
-        // Area: remaining executions back to back, then the shortest completion.
-        let area = self.shape.area;
-        let area_free = if self.resource_holders[area] & unplaced != 0 {
-            now
-        } else {
-            node.resource_free[area].max(now)
-        };
-        let mut area_work = 0;
-        let mut min_tail = INF;
-        // Agent loads: base plus fixed work; allocatable work kept aside.
-        let mut load = [0i64; MAX_AGENTS];
-        for a in 0..self.n_agents {
-            load[a] = node.agent_free[a].max(now);
+        let m = self.n_agents;
+        let mut makespan = node.agent_free[..m].iter().copied().max().unwrap_or(0).max(now);
+        if unplaced == 0 {
+            return Problem::objective_units(makespan, node.penalty);
         }
-        // An agent with a task under way starts its remaining work with that task.
-        for &k in &self.order {
+        let area_free = self.area_free(node, unplaced);
+        let load = self.loads(node, unplaced, area_free);
+        let mut first = INF;
+        let mut min_completion = INF;
+        let mut flexible_min = 0;
+        let mut rest = unplaced;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
             let o = &self.open[k];
-            if o.holder && unplaced >> k & 1 == 1 {
-                let ch = &o.choices[0];
-                load[ch.agent] = ch.release + ch.dur[1] + ch.dur[2];
+            min_completion = min_completion.min(o.min_completion);
+            for ch in &o.choices {
+                let ready = if o.holder {
+                    ch.release
+                } else {
+                    ch.release.max(node.agent_free[ch.agent] + ch.dur[0])
+                };
+                first = first.min(ready);
+            }
+            if !self.work[k].flexible && o.choices.len() > 1 {
+                flexible_min += self.work[k].on[..m].iter().copied().min().unwrap_or(0);
             }
         }
-        let mut flexible: Vec<(i64, i64)> = Vec::new();
-        let mut flexible_min_sum = 0;
-        let two_agents = self.n_agents == 2;
-        // Heads: earliest execution starts, predecessors first.
+        makespan = makespan.max(first.max(area_free) + node.area_work + min_completion);
+        makespan = makespan.max(load[..m].iter().copied().max().unwrap_or(0));
+        let mut objective = 0;
+        if m == 2 {
+            makespan = makespan.max(self.split_two(load[0], load[1], unplaced));
+            objective = self.priced_split(load[0], load[1], node, unplaced);
+        }
+        if flexible_min > 0 {
+            let total: i64 = load[..m].iter().sum::<i64>() + flexible_min;
+            makespan = makespan.max(div_ceil(total, m as i64));
+        }
+        if self.has_edges {
+            makespan = makespan.max(self.chain_bound(node, unplaced, area_free));
+        }
+        objective.max(Problem::objective_units(
+            makespan,
+            node.penalty + node.penalty_floor,
+        ))
+    }
+
+    /// When the area is next free (or `now` while a task under way holds it).
+    fn area_free(&self, node: &Node, unplaced: u128) -> i64 {
+        let area = self.shape.area;
+        if self.resource_holders[area] & unplaced != 0 {
+            self.problem.now
+        } else {
+            node.resource_free[area].max(self.problem.now)
+        }
+    }
+
+    /// Per agent, the earliest end of the work only it can do. It starts when the agent is
+    /// free, and no earlier than its first preparation before the area is free (its next
+    /// execution follows every placed one). A task under way comes first.
+    fn loads(&self, node: &Node, unplaced: u128, area_free: i64) -> [i64; MAX_AGENTS] {
+        let now = self.problem.now;
+        let m = self.n_agents;
+        let mut longest_prep = [-1i64; MAX_AGENTS];
+        let mut rest = unplaced;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            for ch in &self.open[k].choices {
+                longest_prep[ch.agent] = longest_prep[ch.agent].max(ch.dur[0]);
+            }
+        }
+        let mut load = [0i64; MAX_AGENTS];
+        for a in 0..m {
+            let mut base = node.agent_free[a].max(now);
+            if node.fixed_load[a] > 0 {
+                base = base.max(area_free - longest_prep[a]);
+            }
+            load[a] = base + node.fixed_load[a];
+        }
+        let mut holders = 0u128;
+        for a in 0..m {
+            holders |= self.agent_holder[a];
+        }
+        let mut pending = holders & unplaced;
+        while pending != 0 {
+            let k = pending.trailing_zeros() as usize;
+            pending &= pending - 1;
+            let ch = &self.open[k].choices[0];
+            load[ch.agent] =
+                ch.release.max(area_free) + ch.dur[1] + ch.dur[2] + node.fixed_load[ch.agent];
+        }
+        load
+    }
+
+    /// `bound` raised by the integer split of the flexible work between two agents: the loads
+    /// must be made of whole tasks, which often rules out a perfect balance.
+    fn node_bound(&mut self, node: &Node, bound: i64) -> i64 {
+        if self.n_agents != 2 || self.flexible_mask == 0 {
+            return bound;
+        }
+        let unplaced = self.all_placed() & !node.placed;
+        let load = self.loads(node, unplaced, self.area_free(node, unplaced));
+        let flexible = unplaced & self.flexible_mask;
+        let work = &self.work;
+        let table = self.splits.entry(flexible).or_insert_with(|| {
+            // table[w0] = least agent-1 work when agent 0 takes exactly w0.
+            let mut table = vec![0i64];
+            let mut rest = flexible;
+            while rest != 0 {
+                let k = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let (w0, w1) = (work[k].on[0] as usize, work[k].on[1]);
+                let mut next = vec![INF; table.len() + w0];
+                for (l0, &l1) in table.iter().enumerate() {
+                    if l1 < INF {
+                        next[l0] = next[l0].min(l1 + w1);
+                        next[l0 + w0] = next[l0 + w0].min(l1);
+                    }
+                }
+                table = next;
+            }
+            table
+        });
+        let makespan = table
+            .iter()
+            .enumerate()
+            .filter(|(_, l1)| **l1 < INF)
+            .map(|(l0, &l1)| (load[0] + l0 as i64).max(load[1] + l1))
+            .min()
+            .unwrap_or(INF);
+        bound.max(Problem::objective_units(
+            makespan,
+            node.penalty + node.penalty_floor,
+        ))
+    }
+
+    /// Heads plus tails along precedence chains.
+    fn chain_bound(&self, node: &Node, unplaced: u128, area_free: i64) -> i64 {
         let mut head = [0i64; MAX_TASKS];
+        let mut bound = 0;
         for &k in &self.order {
-            let o = &self.open[k];
             if unplaced >> k & 1 == 0 {
                 continue;
             }
-            area_work += o.min_exec;
-            min_tail = min_tail.min(o.min_completion);
-            let mut best_pen = INF;
-            let mut work = [INF; MAX_AGENTS];
-            let mut release = INF;
+            let o = &self.open[k];
+            let mut h = INF;
             for ch in &o.choices {
-                let len = if o.holder {
-                    ch.release + ch.dur[1] + ch.dur[2] - o.observed_start
+                let ready = if o.holder {
+                    ch.release
                 } else {
-                    ch.dur.iter().sum()
+                    ch.release.max(node.agent_free[ch.agent] + ch.dur[0])
                 };
-                best_pen = best_pen.min(ch.penalty * len);
-                work[ch.agent] = work[ch.agent].min(len);
-                release = release.min(ch.release);
+                h = h.min(ready);
             }
-            penalty += best_pen;
-            if o.holder {
-                // Counted in the agent's base above.
-            } else if o.choices.len() == 1 {
-                let a = o.choices[0].agent;
-                load[a] += work[a];
-            } else if two_agents && work[0] < INF && work[1] < INF {
-                flexible.push((work[0], work[1]));
-            } else {
-                flexible_min_sum += work[..self.n_agents].iter().copied().min().unwrap_or(0);
-            }
-            let mut h = release.max(area_free);
+            h = h.max(area_free);
             let mut preds = o.preds & unplaced;
             while preds != 0 {
                 let j = preds.trailing_zeros() as usize;
@@ -523,41 +697,138 @@ impl<'a> Search<'a> {
                 h = h.max(head[j] + self.open[j].min_exec);
             }
             head[k] = h;
-            makespan = makespan.max(h + o.tail);
+            bound = bound.max(h + o.tail);
         }
-        if unplaced != 0 {
-            makespan = makespan.max(area_free + area_work + min_tail);
+        bound
+    }
+
+    /// The fractional optimum of splitting the unplaced flexible tasks between the two agents
+    /// already loaded `l0` and `l1`: a bound on the larger final load.
+    fn split_two(&self, l0: i64, l1: i64, unplaced: u128) -> i64 {
+        let mut left = l0 as f64;
+        let mut right = l1 as f64;
+        for &k in &self.by_ratio {
+            if unplaced >> k & 1 == 1 {
+                right += self.work[k].on[1] as f64;
+            }
         }
-        let agents_max = load[..self.n_agents].iter().copied().max().unwrap_or(0);
-        makespan = makespan.max(agents_max);
-        if !flexible.is_empty() {
-            makespan = makespan.max(split_two(load[0], load[1], &mut flexible));
+        // Agent 0 takes the tasks it is relatively fastest at; the LP optimum splits one.
+        for &k in &self.by_ratio {
+            if unplaced >> k & 1 == 0 {
+                continue;
+            }
+            let (w0, w1) = (self.work[k].on[0] as f64, self.work[k].on[1] as f64);
+            if left + w0 <= right - w1 {
+                left += w0;
+                right -= w1;
+                continue;
+            }
+            let y = ((right - left) / (w0 + w1)).clamp(0.0, 1.0);
+            let m = (left + y * w0).max(right - y * w1);
+            return (m - 1e-9).ceil() as i64;
         }
-        if flexible_min_sum > 0 || (!two_agents && !flexible.is_empty()) {
-            let total: i64 = load[..self.n_agents].iter().sum::<i64>()
-                + flexible_min_sum
-                + flexible.iter().map(|&(a, b)| a.min(b)).sum::<i64>();
-            makespan = makespan.max(div_ceil(total, self.n_agents as i64));
+        (left.max(right) - 1e-9).ceil() as i64
+    }
+
+    /// The Lagrangian bound on makespan plus penalty with the flexible tasks split between two
+    /// agents: for every price mu of agent 0's time, `mu * load0 + (1 - mu) * load1 + penalties`
+    /// is below the objective; the best mu is at a switch point.
+    fn priced_split(&self, l0: i64, l1: i64, node: &Node, unplaced: u128) -> i64 {
+        let scale = super::OBJECTIVE_SCALE as f64;
+        let fixed_penalty = (node.penalty + node.penalty_floor) as f64;
+        let (mut w_left, mut p_left, mut w_right, mut p_right) = (0.0, 0.0, 0.0, 0.0);
+        let mut fixed_floor = fixed_penalty;
+        for &k in &self.by_switch {
+            if unplaced >> k & 1 == 1 {
+                let w = &self.work[k];
+                // Start with mu = 0: agent 0's time is free, every task on agent 0.
+                w_left += w.on[0] as f64;
+                p_left += w.penalty_on[0] as f64;
+                fixed_floor -= w.min_penalty as f64;
+            }
         }
-        Problem::objective_units(makespan, penalty)
+        let g = |mu: f64, wl: f64, pl: f64, wr: f64, pr: f64| {
+            scale * (mu * (l0 as f64 + wl) + (1.0 - mu) * (l1 as f64 + wr)) + pl + pr
+        };
+        let mut best = g(0.0, w_left, p_left, w_right, p_right);
+        for &k in &self.by_switch {
+            if unplaced >> k & 1 == 0 {
+                continue;
+            }
+            let w = &self.work[k];
+            let mu = switch_price(w).clamp(0.0, 1.0);
+            best = best.max(g(mu, w_left, p_left, w_right, p_right));
+            w_left -= w.on[0] as f64;
+            p_left -= w.penalty_on[0] as f64;
+            w_right += w.on[1] as f64;
+            p_right += w.penalty_on[1] as f64;
+            best = best.max(g(mu, w_left, p_left, w_right, p_right));
+        }
+        best = best.max(g(1.0, w_left, p_left, w_right, p_right));
+        (best + fixed_floor - 1.0).floor() as i64
+    }
+
+    /// Iterative widening: explore everything whose bound is within `threshold`, then widen.
+    /// A bound tight to the optimum (the usual case) makes the first passes small, and the
+    /// incumbent found in one pass prunes the next. Returns a proven lower bound.
+    fn run(&mut self) -> i64 {
+        let root = self.root;
+        let root_bound = self.lower_bound(&root);
+        let root_bound = root_bound.max(self.node_bound(&root, root_bound));
+        if self.best.is_none() {
+            self.first_only = true;
+            self.dfs(&root, root_bound);
+            self.first_only = false;
+            self.memo.clear();
+            if self.best.is_none() && !self.timed_out {
+                return INF;
+            }
+        }
+        let mut step = super::OBJECTIVE_SCALE;
+        let mut threshold = root_bound;
+        loop {
+            self.memo.clear();
+            self.threshold = threshold;
+            self.deferred = INF;
+            let bound = self.dfs(&root, root_bound).max(root_bound);
+            let best = self.best.as_ref().map_or(INF, |(b, _)| *b);
+            if self.timed_out || self.deferred >= best || self.deferred == INF {
+                return bound.min(best);
+            }
+            threshold = self.deferred.max(threshold + step);
+            step *= 2;
+        }
     }
 
     /// Explores `node`; returns a lower bound on its subtree (exact when fully explored).
-    fn dfs(&mut self, node: &Node, depth: usize) -> i64 {
+    fn dfs(&mut self, node: &Node, bound: i64) -> i64 {
         self.nodes += 1;
         if self.nodes & 255 == 0 && Instant::now() >= self.deadline {
             self.timed_out = true;
         }
         if node.placed == self.all_placed() {
-            let (obj, sched) = self.finish(node);
+            let (obj, sched) = self.finish();
             if self.best.as_ref().is_none_or(|(b, _)| obj < *b) {
                 self.best = Some((obj, sched));
                 self.solutions += 1;
             }
             return obj;
         }
+        if !self.first_only {
+            // The stronger, per-node bound.
+            let strong = self.node_bound(node, bound);
+            if strong > self.threshold {
+                self.deferred = self.deferred.min(strong);
+                return strong;
+            }
+            if self.best.as_ref().is_some_and(|(b, _)| strong >= *b) {
+                return strong;
+            }
+        }
         let unplaced = self.all_placed() & !node.placed;
-        let mut children: Vec<(i64, i64, usize, usize)> = Vec::new();
+        let depth = self.path.len();
+        let mut kids = std::mem::take(&mut self.kids[depth]);
+        kids.clear();
         let mut cand = unplaced;
         while cand != 0 {
             let k = cand.trailing_zeros() as usize;
@@ -567,41 +838,48 @@ impl<'a> Search<'a> {
             }
             for (ci, ch) in self.open[k].choices.iter().enumerate() {
                 if let Some(x) = self.place(node, k, ch) {
-                    children.push((0, x, k, ci));
+                    let c = self.child(node, k, ci, x);
+                    kids.push((self.lower_bound(&c), x, k, ci, c));
                 }
             }
         }
-        let mut kids: Vec<(i64, i64, Node)> = children
-            .into_iter()
-            .map(|(_, x, k, ci)| {
-                let c = self.child(node, k, ci, x);
-                (self.lower_bound(&c), x, c)
-            })
-            .collect();
-        kids.sort_by_key(|(lb, x, _)| (*lb, *x));
+        kids.sort_unstable_by_key(|&(lb, x, k, ci, _)| (lb, x, k, ci));
         let mut subtree = INF;
-        for (lb, _, kid) in kids {
+        for &(lb, x, k, ci, kid) in &kids {
             let incumbent = self.best.as_ref().map_or(INF, |(b, _)| *b);
+            if self.first_only && incumbent < INF {
+                break;
+            }
             if lb >= incumbent || self.timed_out {
+                subtree = subtree.min(lb);
+                continue;
+            }
+            if lb > self.threshold {
+                // Deferred to a wider pass.
+                self.deferred = self.deferred.min(lb);
                 subtree = subtree.min(lb);
                 continue;
             }
             if self.dominance && !self.memo.admit(&kid, self.n_agents, self.n_resources) {
                 continue;
             }
-            let b = self.dfs(&kid, depth + 1);
+            self.path.push((k, ci, x));
+            let b = self.dfs(&kid, lb);
+            self.path.pop();
             subtree = subtree.min(b);
         }
+        self.kids[depth] = kids;
         subtree
     }
 
-    fn finish(&self, node: &Node) -> (i64, Schedule) {
+    fn finish(&self) -> (i64, Schedule) {
         let now = self.problem.now;
         let mut tasks: Vec<Option<TaskTimes>> = self.fixed.clone();
-        for (k, o) in self.open.iter().enumerate() {
+        for &(k, ci, x) in &self.path {
+            let o = &self.open[k];
             let task = &self.problem.tasks[o.task];
-            let ch = &o.choices[node.choice[k] as usize];
-            tasks[o.task] = Some(task.times(&task.agents[ch.option], node.x[k], now));
+            let ch = &o.choices[ci];
+            tasks[o.task] = Some(task.times(&task.agents[ch.option], x, now));
         }
         let tasks: Vec<TaskTimes> = tasks.into_iter().flatten().collect();
         let mut penalty = 0;
@@ -615,26 +893,12 @@ impl<'a> Search<'a> {
     }
 }
 
-/// The fractional optimum of splitting tasks `(work on agent 0, work on agent 1)` between two
-/// agents already loaded `l0` and `l1`: a lower bound on the larger final load.
-fn split_two(l0: i64, l1: i64, tasks: &mut [(i64, i64)]) -> i64 {
-    // Agent 0 takes the tasks it is relatively fastest at; the LP optimum splits one task.
-    tasks.sort_by(|a, b| (a.0 * b.1).cmp(&(b.0 * a.1)));
-    let mut left = l0 as f64;
-    let mut right = l1 as f64 + tasks.iter().map(|t| t.1 as f64).sum::<f64>();
-    for &(w0, w1) in tasks.iter() {
-        let (w0, w1) = (w0 as f64, w1 as f64);
-        if left + w0 <= right - w1 {
-            left += w0;
-            right -= w1;
-            continue;
-        }
-        // Split this task: left + y w0 = right - y w1.
-        let y = ((right - left) / (w0 + w1)).clamp(0.0, 1.0);
-        let m = (left + y * w0).max(right - y * w1);
-        return (m - 1e-9).ceil() as i64;
-    }
-    (left.max(right) - 1e-9).ceil() as i64
+/// The price of agent 0's time (as a share, with agent 1's at 1 - mu) at which a flexible task
+/// becomes cheaper on agent 1.
+fn switch_price(w: &Work) -> f64 {
+    let scale = super::OBJECTIVE_SCALE as f64;
+    (w.penalty_on[1] as f64 + scale * w.on[1] as f64 - w.penalty_on[0] as f64)
+        / (scale * (w.on[0] + w.on[1]) as f64)
 }
 
 fn div_ceil(a: i64, b: i64) -> i64 {
@@ -689,36 +953,53 @@ impl Hasher for SetHasher {
     }
 }
 
-/// Partial schedules seen so far, per task set: their (agent free, resource free, penalty).
+/// Partial schedules seen so far, per task set: their (agent free, resource free, penalty),
+/// flattened `width` values each.
 #[derive(Default)]
 struct Memo {
-    map: HashMap<u128, Vec<Vec<i64>>, BuildHasherDefault<SetHasher>>,
+    map: HashMap<u128, Vec<i64>, BuildHasherDefault<SetHasher>>,
     stored: usize,
 }
 
 impl Memo {
+    fn clear(&mut self) {
+        self.map.clear();
+        self.stored = 0;
+    }
+
     /// False when a stored partial schedule of the same tasks is at least as good everywhere;
     /// otherwise stores `node` (dropping the ones it dominates) and returns true.
     fn admit(&mut self, node: &Node, n_agents: usize, n_resources: usize) -> bool {
-        let key: Vec<i64> = node.agent_free[..n_agents]
-            .iter()
-            .chain(&node.resource_free[..n_resources])
-            .copied()
-            .chain([node.penalty])
-            .collect();
+        let mut key = [0i64; MAX_AGENTS + MAX_RESOURCES + 1];
+        let width = n_agents + n_resources + 1;
+        key[..n_agents].copy_from_slice(&node.agent_free[..n_agents]);
+        key[n_agents..n_agents + n_resources].copy_from_slice(&node.resource_free[..n_resources]);
+        key[width - 1] = node.penalty;
+        let key = &key[..width];
         let full = self.stored >= MEMO_CAPACITY;
         let entry = self.map.entry(node.placed).or_default();
         if entry
-            .iter()
-            .any(|old| old.iter().zip(&key).all(|(o, k)| o <= k))
+            .chunks_exact(width)
+            .any(|old| old.iter().zip(key).all(|(o, k)| o <= k))
         {
             return false;
         }
         if !full {
-            let before = entry.len();
-            entry.retain(|old| !old.iter().zip(&key).all(|(o, k)| k <= o));
-            self.stored -= before - entry.len();
-            entry.push(key);
+            // Drop what the new one dominates, then store it.
+            let mut write = 0;
+            for read in (0..entry.len()).step_by(width) {
+                let dominated = entry[read..read + width]
+                    .iter()
+                    .zip(key)
+                    .all(|(o, k)| k <= o);
+                if !dominated {
+                    entry.copy_within(read..read + width, write);
+                    write += width;
+                }
+            }
+            self.stored -= (entry.len() - write) / width;
+            entry.truncate(write);
+            entry.extend_from_slice(key);
             self.stored += 1;
         }
         true

@@ -66,7 +66,7 @@ impl Solver for AutoSolver {
     }
 
     fn solve(&self, problem: &Problem, settings: &SolveSettings) -> Solution {
-        let fast = exact::ExactSearch::default();
+        let fast = exact::ExactSearch { dominance: true };
         if fast.supports(problem) {
             fast.solve(problem, settings)
         } else {
@@ -79,7 +79,7 @@ impl Solver for AutoSolver {
 pub fn solver_by_name(name: &str) -> Option<Box<dyn Solver>> {
     match name {
         "auto" => Some(Box::new(AutoSolver)),
-        "exact" => Some(Box::new(exact::ExactSearch::default())),
+        "exact" => Some(Box::new(exact::ExactSearch { dominance: true })),
         "cp" => Some(Box::new(cp::CpSolver)),
         _ => None,
     }
