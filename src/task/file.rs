@@ -101,13 +101,14 @@ fn toml_message(message: &str) -> String {
         let (name, tail) = rest.split_once('`')?;
         Some(format!("{word} key {name:?}{tail}"))
     };
-    if let Some(rest) = one_line.strip_prefix("unknown field `") {
-        if let Some(m) = quote_first(rest, "unknown") {
-            return m;
-        }
-    }
-    if let Some(rest) = one_line.strip_prefix("missing field `") {
-        if let Some(m) = quote_first(rest, "missing") {
+    for (prefix, word) in [
+        ("unknown field `", "unknown"),
+        ("missing field `", "missing"),
+    ] {
+        if let Some(m) = one_line
+            .strip_prefix(prefix)
+            .and_then(|rest| quote_first(rest, word))
+        {
             return m;
         }
     }
@@ -186,6 +187,8 @@ goal  = [0.50,  0.00, 0.0, 1.5708]
     }
 
     #[test]
+    // 1.5708 is the spec's literal yaw, not an attempt at pi/2.
+    #[allow(clippy::approx_constant)]
     fn spec_example_parses() {
         let set = parse(EXAMPLE, "example.toml").expect("example loads");
         assert_eq!(set.name, "case-6");
@@ -330,7 +333,7 @@ goal  = [0.50,  0.00, 0.0, 1.5708]
                     shape: BlockShape::Cylinder,
                     size: [0.03, 0.03, 0.05],
                     color: "#00FFaa".into(),
-                    start: [-0.0, 1e-9, 0.0, -3.141592653589793],
+                    start: [-0.0, 1e-9, 0.0, -std::f64::consts::PI],
                     goal: [0.5, 0.25, 0.019, 0.0],
                 },
                 Block {
@@ -414,7 +417,10 @@ goal  = [0.50,  0.00, 0.0, 1.5708]
             task("t2", "\"t1\""),
             task("t3", "\"t2\"")
         );
-        assert_eq!(err(&text), "f.toml:7:10: dependency cycle: t1 -> t3 -> t2 -> t1");
+        assert_eq!(
+            err(&text),
+            "f.toml:7:10: dependency cycle: t1 -> t3 -> t2 -> t1"
+        );
     }
 
     #[test]

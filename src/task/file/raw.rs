@@ -14,12 +14,13 @@ pub(super) type S<T> = Spanned<T>;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawFile {
-    // Optional here so that a missing version gets our own message rather than serde's.
+    // Required keys are optional here so that a missing one is reported without a position:
+    // toml would blame the whole document, i.e. line 1, column 1, which misleads.
     pub version: Option<S<i64>>,
-    pub name: S<String>,
+    pub name: Option<S<String>>,
     #[serde(default)]
     pub description: Option<S<String>>,
-    pub agents: S<Vec<S<String>>>,
+    pub agents: Option<S<Vec<S<String>>>>,
     #[serde(default)]
     pub resources: Option<S<Vec<S<String>>>>,
     #[serde(default)]

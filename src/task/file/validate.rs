@@ -64,7 +64,10 @@ fn name_list(what: &str, list: &[S<String>]) -> Result<(Vec<String>, HashMap<Str
             return at(name.span(), format!("{what} name is empty"));
         }
         if index.insert(name.get_ref().clone(), names.len()).is_some() {
-            return at(name.span(), format!("duplicate {what} {:?}", name.get_ref()));
+            return at(
+                name.span(),
+                format!("duplicate {what} {:?}", name.get_ref()),
+            );
         }
         names.push(name.get_ref().clone());
     }
@@ -72,15 +75,14 @@ fn name_list(what: &str, list: &[S<String>]) -> Result<(Vec<String>, HashMap<Str
 }
 
 pub(super) fn build(raw: RawFile) -> Result<TaskSet> {
-    let version = match &raw.version {
-        Some(v) => v,
-        None => {
-            return Err(Problem {
-                span: None,
-                message: "missing key \"version\" (this loader reads `version = 1`)".into(),
-            });
-        }
+    let missing = |key: &str| Problem {
+        span: None,
+        message: format!("missing key {key:?}"),
     };
+    let version = raw.version.as_ref().ok_or_else(|| Problem {
+        span: None,
+        message: "missing key \"version\" (this loader reads `version = 1`)".into(),
+    })?;
     if *version.get_ref() != 1 {
         return at(
             version.span(),
@@ -91,7 +93,8 @@ pub(super) fn build(raw: RawFile) -> Result<TaskSet> {
         );
     }
 
-    let agents_raw = &raw.agents;
+    let name = raw.name.ok_or_else(|| missing("name"))?;
+    let agents_raw = raw.agents.as_ref().ok_or_else(|| missing("agents"))?;
     if agents_raw.get_ref().is_empty() {
         return at(
             agents_raw.span(),
@@ -117,18 +120,19 @@ pub(super) fn build(raw: RawFile) -> Result<TaskSet> {
         resource: &resource_index,
     };
 
-    let defaults: PerPhase<Vec<usize>> = match raw.defaults.as_ref().and_then(|d| d.resources.as_ref()) {
-        Some(res) => {
-            let mut out: PerPhase<Vec<usize>> = Default::default();
-            for phase in Phase::ALL {
-                if let Some(list) = res.phases()[phase.index()] {
-                    out[phase.index()] = names.resources("[defaults]", phase, list)?;
+    let defaults: PerPhase<Vec<usize>> =
+        match raw.defaults.as_ref().and_then(|d| d.resources.as_ref()) {
+            Some(res) => {
+                let mut out: PerPhase<Vec<usize>> = Default::default();
+                for phase in Phase::ALL {
+                    if let Some(list) = res.phases()[phase.index()] {
+                        out[phase.index()] = names.resources("[defaults]", phase, list)?;
+                    }
                 }
+                out
             }
-            out
-        }
-        None => Default::default(),
-    };
+            None => Default::default(),
+        };
 
     // Ids first, so that `after` and `block` can be resolved in any order.
     let mut task_index: HashMap<&str, usize> = HashMap::with_capacity(raw.task.len());
@@ -163,7 +167,7 @@ pub(super) fn build(raw: RawFile) -> Result<TaskSet> {
     check_cycles(&raw.task, &tasks)?;
 
     Ok(TaskSet {
-        name: raw.name.into_inner(),
+        name: name.into_inner(),
         description: raw.description.map(S::into_inner).unwrap_or_default(),
         agents,
         resources,
@@ -313,7 +317,9 @@ fn build_task(
 
     let mut options = Vec::with_capacity(allowed.len());
     for (name, &a) in raw.agents.get_ref().iter().zip(&allowed) {
-        let Some((key, table)) = durations.iter().find(|(k, _)| k.get_ref() == name.get_ref())
+        let Some((key, table)) = durations
+            .iter()
+            .find(|(k, _)| k.get_ref() == name.get_ref())
         else {
             return at(
                 name.span(),
@@ -398,7 +404,10 @@ fn build_durations(
         // Unreachable: every phase was filled or returned an error above.
         _ => Err(Problem {
             span: Some(agent.span()),
-            message: format!("{owner}: agent {:?} has incomplete durations", agent.get_ref()),
+            message: format!(
+                "{owner}: agent {:?} has incomplete durations",
+                agent.get_ref()
+            ),
         }),
     }
 }
