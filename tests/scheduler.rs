@@ -47,24 +47,51 @@ fn check_against_brute(problem: &Problem) -> Result<(), TestCaseError> {
     Ok(())
 }
 
+fn offline(n: usize, seed: u64, lambda: f64) -> Result<(), TestCaseError> {
+    let set = support::small_set(n, seed, support::Shape::default());
+    let problem = Problem::new(&set, &params(lambda)).expect("valid problem");
+    check_against_brute(&problem)
+}
+
+fn with_frozen_past(n: usize, seed: u64, lambda: f64) -> Result<(), TestCaseError> {
+    let set = support::small_set(n, seed, support::Shape::default());
+    let offline = Problem::new(&set, &params(lambda)).expect("valid problem");
+    let plan = ExactSearch::default().solve(&offline, &settings(10_000));
+    let plan = plan.schedule.expect("offline problems are feasible");
+    let frozen = support::frozen_from(&plan, seed);
+    let problem =
+        Problem::with_frozen(&set, &params(lambda), &frozen).expect("valid frozen past");
+    check_against_brute(&problem)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
     #[test]
-    fn exact_equals_brute_force_offline(n in 1usize..=7, seed in any::<u64>(), lambda in prop::sample::select(vec![0.0, 1.0])) {
-        let set = support::small_set(n, seed, support::Shape::default());
-        let problem = Problem::new(&set, &params(lambda)).expect("valid problem");
-        check_against_brute(&problem)?;
+    fn brute_force_offline_lambda_0(n in 1usize..=7, seed in any::<u64>()) {
+        offline(n, seed, 0.0)?;
     }
 
     #[test]
-    fn exact_equals_brute_force_with_frozen_past(n in 1usize..=7, seed in any::<u64>(), lambda in prop::sample::select(vec![0.0, 1.0])) {
-        let set = support::small_set(n, seed, support::Shape::default());
-        let offline = Problem::new(&set, &params(lambda)).expect("valid problem");
-        let plan = ExactSearch::default().solve(&offline, &settings(10_000));
-        let plan = plan.schedule.expect("offline problems are feasible");
-        let frozen = support::frozen_from(&plan, seed);
-        let problem = Problem::with_frozen(&set, &params(lambda), &frozen).expect("valid frozen past");
+    fn brute_force_offline_lambda_1(n in 1usize..=7, seed in any::<u64>()) {
+        offline(n, seed, 1.0)?;
+    }
+
+    #[test]
+    fn brute_force_frozen_lambda_0(n in 1usize..=7, seed in any::<u64>()) {
+        with_frozen_past(n, seed, 0.0)?;
+    }
+
+    #[test]
+    fn brute_force_frozen_lambda_1(n in 1usize..=7, seed in any::<u64>()) {
+        with_frozen_past(n, seed, 1.0)?;
+    }
+
+    #[test]
+    fn brute_force_three_agents(n in 1usize..=6, seed in any::<u64>(), lambda in prop::sample::select(vec![0.0, 1.0])) {
+        let shape = support::Shape { agents: 3, ..support::Shape::default() };
+        let set = support::small_set(n, seed, shape);
+        let problem = Problem::new(&set, &params(lambda)).expect("valid problem");
         check_against_brute(&problem)?;
     }
 }
@@ -85,4 +112,32 @@ fn every_schedule_of_paper_sized_instances_is_valid() {
             }
         }
     }
+}
+
+#[test]
+fn exact_search_and_cp_model_agree() {
+    use tandem::scheduler::cp::CpSolver;
+    let mut compared = 0;
+    for seed in 0..12u64 {
+        let n = 6 + (seed as usize % 5);
+        let set = generate::random_instance(n, seed);
+        let small = support::small_set(n, seed, support::Shape::default());
+        for (set, lambda) in [(&set, 0.0), (&set, 1.0), (&small, 1.0)] {
+            let problem = Problem::new(set, &params(lambda)).expect("valid problem");
+            let fast = ExactSearch::default().solve(&problem, &settings(5_000));
+            let general = CpSolver.solve(&problem, &settings(5_000));
+            assert_eq!(fast.status, Status::Optimal, "{}", set.name);
+            if general.status != Status::Optimal {
+                continue; // The general model may time out; it must never disagree.
+            }
+            assert_eq!(fast.objective, general.objective, "{} lambda {lambda}", set.name);
+            for sol in [&fast, &general] {
+                let eval = validate(&problem, sol.schedule.as_ref().expect("schedule"))
+                    .expect("valid schedule");
+                assert_eq!(Some(eval.objective), sol.objective);
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 30, "only {compared} instances compared");
 }

@@ -256,7 +256,7 @@ struct Search<'a> {
     /// Stop the pass at its first complete schedule (the opening dive).
     first_only: bool,
     /// Integer two-agent splits of flexible work, per set of unplaced flexible tasks.
-    splits: HashMap<u128, Vec<i64>, BuildHasherDefault<SetHasher>>,
+    splits: HashMap<u128, Split, BuildHasherDefault<SetHasher>>,
     flexible_mask: u128,
     /// Child buffers per depth.
     kids: Vec<Vec<(i64, i64, usize, usize, Node)>>,
@@ -639,36 +639,24 @@ impl<'a> Search<'a> {
         let load = self.loads(node, unplaced, self.area_free(node, unplaced));
         let flexible = unplaced & self.flexible_mask;
         let work = &self.work;
-        let table = self.splits.entry(flexible).or_insert_with(|| {
-            // table[w0] = least agent-1 work when agent 0 takes exactly w0.
-            let mut table = vec![0i64];
-            let mut rest = flexible;
-            while rest != 0 {
-                let k = rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                let (w0, w1) = (work[k].on[0] as usize, work[k].on[1]);
-                let mut next = vec![INF; table.len() + w0];
-                for (l0, &l1) in table.iter().enumerate() {
-                    if l1 < INF {
-                        next[l0] = next[l0].min(l1 + w1);
-                        next[l0 + w0] = next[l0 + w0].min(l1);
-                    }
-                }
-                table = next;
-            }
-            table
-        });
-        let makespan = table
-            .iter()
-            .enumerate()
-            .filter(|(_, l1)| **l1 < INF)
-            .map(|(l0, &l1)| (load[0] + l0 as i64).max(load[1] + l1))
+        let split = self.splits.entry(flexible).or_insert_with(|| Split::of(work, flexible));
+        // Penalties outside the flexible tasks are known exactly or by their floor.
+        let mut other_penalty = node.penalty + node.penalty_floor;
+        let mut rest = flexible;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            other_penalty -= work[k].min_penalty;
+        }
+        let best = (0..split.agent1.len())
+            .filter(|&l0| split.agent1[l0] < INF)
+            .map(|l0| {
+                let makespan = (load[0] + l0 as i64).max(load[1] + split.agent1[l0]);
+                Problem::objective_units(makespan, split.penalty[l0])
+            })
             .min()
             .unwrap_or(INF);
-        bound.max(Problem::objective_units(
-            makespan,
-            node.penalty + node.penalty_floor,
-        ))
+        bound.max(best.saturating_add(other_penalty))
     }
 
     /// Heads plus tails along precedence chains.
@@ -750,19 +738,33 @@ impl<'a> Search<'a> {
         let g = |mu: f64, wl: f64, pl: f64, wr: f64, pr: f64| {
             scale * (mu * (l0 as f64 + wl) + (1.0 - mu) * (l1 as f64 + wr)) + pl + pr
         };
-        let mut best = g(0.0, w_left, p_left, w_right, p_right);
+        // Sweep mu upwards; a task moves to agent 1 at its switch price, so at every mu
+        // evaluated each task sits on its cheaper side, as the bound requires.
+        let mut best = f64::NEG_INFINITY;
+        let mut at_zero = false;
         for &k in &self.by_switch {
             if unplaced >> k & 1 == 0 {
                 continue;
             }
             let w = &self.work[k];
-            let mu = switch_price(w).clamp(0.0, 1.0);
-            best = best.max(g(mu, w_left, p_left, w_right, p_right));
+            let mu = switch_price(w);
+            if mu > 1.0 {
+                break;
+            }
+            if mu >= 0.0 {
+                if !at_zero {
+                    best = best.max(g(0.0, w_left, p_left, w_right, p_right));
+                    at_zero = true;
+                }
+                best = best.max(g(mu, w_left, p_left, w_right, p_right));
+            }
             w_left -= w.on[0] as f64;
             p_left -= w.penalty_on[0] as f64;
             w_right += w.on[1] as f64;
             p_right += w.penalty_on[1] as f64;
-            best = best.max(g(mu, w_left, p_left, w_right, p_right));
+        }
+        if !at_zero {
+            best = best.max(g(0.0, w_left, p_left, w_right, p_right));
         }
         best = best.max(g(1.0, w_left, p_left, w_right, p_right));
         (best + fixed_floor - 1.0).floor() as i64
@@ -950,6 +952,44 @@ impl Hasher for SetHasher {
         let h = (v as u64) ^ ((v >> 64) as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         self.0 = (h ^ (h >> 29)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         self.0 ^= self.0 >> 32;
+    }
+}
+
+/// The ways to split a set of flexible tasks between two agents, by agent 0's work `w0`:
+/// the least agent-1 work and, separately, the least penalty among splits with that `w0`.
+/// (Minimising the two separately keeps the table small and the bound valid.)
+struct Split {
+    agent1: Vec<i64>,
+    penalty: Vec<i64>,
+}
+
+impl Split {
+    fn of(work: &[Work], flexible: u128) -> Split {
+        let mut split = Split {
+            agent1: vec![0],
+            penalty: vec![0],
+        };
+        let mut rest = flexible;
+        while rest != 0 {
+            let k = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let w = &work[k];
+            let w0 = w.on[0] as usize;
+            let mut agent1 = vec![INF; split.agent1.len() + w0];
+            let mut penalty = vec![INF; split.agent1.len() + w0];
+            for l0 in 0..split.agent1.len() {
+                if split.agent1[l0] >= INF {
+                    continue;
+                }
+                // To agent 1, or to agent 0.
+                agent1[l0] = agent1[l0].min(split.agent1[l0] + w.on[1]);
+                penalty[l0] = penalty[l0].min(split.penalty[l0] + w.penalty_on[1]);
+                agent1[l0 + w0] = agent1[l0 + w0].min(split.agent1[l0]);
+                penalty[l0 + w0] = penalty[l0 + w0].min(split.penalty[l0] + w.penalty_on[0]);
+            }
+            split = Split { agent1, penalty };
+        }
+        split
     }
 }
 
