@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use crate::scheduler::{self, PlanParams};
-use crate::{bench, task};
+use crate::{bench, gantt, task};
 
 /// Exit code for unusable input (bad task file, bad arguments).
 pub const EXIT_BAD_INPUT: u8 = 2;
@@ -166,10 +166,27 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             }
             Ok(())
         }
-        _ => Err(CliError {
-            code: 1,
-            message: "not available yet".into(),
-        }),
+        Command::Generate { case, seed, output } => {
+            let set = task::generate::case(case, seed)
+                .ok_or_else(|| CliError::bad_input(format!("unknown case {case} (1-8)")))?;
+            let text = task::to_toml(&set);
+            match output {
+                Some(path) => std::fs::write(&path, text).map_err(|e| CliError {
+                    code: 1,
+                    message: format!("cannot write {}: {e}", path.display()),
+                })?,
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+        Command::Schedule {
+            file,
+            lambda,
+            time_limit,
+            tick,
+            solver,
+            json,
+        } => schedule(&file, lambda, time_limit, tick, &solver, json),
     }
 }
 
@@ -203,6 +220,103 @@ fn check(files: &[PathBuf]) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+/// Solves one file and prints the chart and summary, or the spec's JSON.
+fn schedule(
+    file: &std::path::Path,
+    lambda: f64,
+    time_limit: f64,
+    tick: f64,
+    solver: &str,
+    json: bool,
+) -> Result<(), CliError> {
+    let set = task::load(file)?;
+    let solver = scheduler::solver_by_name(solver)
+        .ok_or_else(|| CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)")))?;
+    if !(tick.is_finite() && tick > 0.0) {
+        return Err(CliError::bad_input(format!("--tick must be a positive number of seconds, got {tick}")));
+    }
+    let params = PlanParams {
+        lambda: check_lambda(lambda)?,
+        tick,
+        ..PlanParams::default()
+    };
+    let problem = scheduler::Problem::new(&set, &params)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", file.display())))?;
+    let settings = scheduler::SolveSettings {
+        time_limit: time_limit_arg(time_limit)?,
+        incumbent: None,
+    };
+    let solution = solver.solve(&problem, &settings);
+    if let Some(s) = &solution.schedule
+        && let Err(violations) = scheduler::validate(&problem, s)
+    {
+        return Err(CliError {
+            code: 1,
+            message: format!("internal error: the solver returned an invalid schedule: {}", violations[0]),
+        });
+    }
+    if json {
+        println!("{}", solution.to_json(&problem));
+    } else {
+        if let Some(s) = &solution.schedule {
+            let bars: Vec<gantt::Bar> = s
+                .tasks
+                .iter()
+                .zip(&problem.tasks)
+                .map(|(t, pt)| gantt::Bar {
+                    lane: t.agent,
+                    bounds: [t.start, t.execution_start, t.completion_start, t.end],
+                    label: pt.id.clone(),
+                })
+                .collect();
+            print!("{}", gantt::render(&problem.agents, &bars, 100));
+        }
+        print_summary(&set, &problem, &solution);
+    }
+    match solution.status {
+        scheduler::Status::Optimal | scheduler::Status::Feasible => Ok(()),
+        scheduler::Status::Infeasible => Err(CliError { code: 1, message: format!("{}: no schedule satisfies the rules", file.display()) }),
+        scheduler::Status::Unknown => Err(CliError { code: 1, message: format!("{}: no schedule found within the time limit", file.display()) }),
+    }
+}
+
+fn print_summary(set: &task::TaskSet, problem: &scheduler::Problem, solution: &scheduler::Solution) {
+    let per_agent: Vec<String> = problem
+        .agents
+        .iter()
+        .enumerate()
+        .map(|(a, name)| {
+            let n = solution
+                .schedule
+                .iter()
+                .flat_map(|s| &s.tasks)
+                .filter(|t| t.agent == a)
+                .count();
+            format!("{name} {n}")
+        })
+        .collect();
+    println!(
+        "{}: {} tasks ({} allocatable), lambda {}, tick {} s",
+        set.name,
+        set.tasks.len(),
+        set.allocatable_count(),
+        problem.lambda,
+        problem.tick
+    );
+    println!(
+        "status {} | makespan {} | objective {} | lower bound {:.6} | gap {:.2} % | {:.2} ms ({}, {} nodes)",
+        solution.status.name(),
+        solution.makespan().map_or("-".into(), |m| m.to_string()),
+        solution.objective_ticks().map_or("-".into(), |o| format!("{o:.6}")),
+        solution.lower_bound_ticks(),
+        100.0 * solution.gap().unwrap_or(1.0),
+        solution.solve_ms(),
+        solution.solver,
+        solution.stats.nodes
+    );
+    println!("tasks per agent: {}", per_agent.join(", "));
 }
 
 fn check_lambda(lambda: f64) -> Result<f64, CliError> {
