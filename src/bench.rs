@@ -28,13 +28,19 @@ pub struct Row {
     pub worst_gap: f64,
     /// Schedules the validator rejected (must be 0).
     pub invalid: usize,
+    /// Largest time past the limit, in ms.
+    pub overshoot_ms: f64,
 }
 
 /// The default groups: the eight paper cases (seed 0) and `count` random instances per size.
 pub fn default_groups(sizes: &[usize], count: usize, seed: u64) -> Vec<Group> {
+    // The study's instances: cases 1-6 and 8, ten distribution seeds each.
     let mut groups = vec![Group {
-        name: "paper cases 1-8".into(),
-        sets: (1..=8).filter_map(|c| generate::case(c, seed)).collect(),
+        name: "paper cases 1-6, 8 × 10 seeds".into(),
+        sets: [1, 2, 3, 4, 5, 6, 8]
+            .iter()
+            .flat_map(|&c| (0..10).filter_map(move |d| generate::case(c, seed + d)))
+            .collect(),
     }];
     for &n in sizes {
         groups.push(Group {
@@ -66,6 +72,7 @@ pub fn run_group(
     let mut times = Vec::new();
     let (mut proven, mut close, mut invalid) = (0, 0, 0);
     let mut worst_gap: f64 = 0.0;
+    let mut overshoot = f64::NEG_INFINITY;
     for set in &group.sets {
         let problem = Problem::new(set, params).map_err(|e| format!("{}: {e}", set.name))?;
         let settings = SolveSettings {
@@ -74,6 +81,7 @@ pub fn run_group(
         };
         let sol = solver.solve(&problem, &settings);
         times.push(sol.solve_ms());
+        overshoot = overshoot.max(sol.solve_ms() - time_limit.as_secs_f64() * 1e3);
         if let Some(s) = &sol.schedule
             && validate(&problem, s).is_err()
         {
@@ -101,17 +109,18 @@ pub fn run_group(
         within_1pct: close as f64 / n,
         worst_gap,
         invalid,
+        overshoot_ms: overshoot.max(0.0),
     })
 }
 
 /// A Markdown table, as the README shows it.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| instances | n | median ms | p90 ms | p99 ms | max ms | proven optimal | proven or ≤1 % gap | worst gap |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| instances | n | median ms | p90 ms | p99 ms | max ms | proven optimal | proven or ≤1 % gap | worst gap | past limit ms |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out += &format!(
-            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} % | {:.0} % | {:.2} % |\n",
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} % | {:.1} % | {:.2} % | {:.1} |\n",
             r.name,
             r.instances,
             r.median_ms,
@@ -120,7 +129,8 @@ pub fn table(rows: &[Row]) -> String {
             r.max_ms,
             100.0 * r.proven,
             100.0 * r.within_1pct,
-            100.0 * r.worst_gap
+            100.0 * r.worst_gap,
+            r.overshoot_ms
         );
     }
     out

@@ -12,7 +12,11 @@ use crate::{bench, gantt, task};
 pub const EXIT_BAD_INPUT: u8 = 2;
 
 #[derive(Parser, Debug)]
-#[command(name = "tandem", version, about = "Human-robot collaborative assembly: task files and the exact scheduler")]
+#[command(
+    name = "tandem",
+    version,
+    about = "Human-robot collaborative assembly: task files and the exact scheduler"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -39,13 +43,13 @@ pub enum Command {
     Schedule {
         file: PathBuf,
         /// Weight of the rejection term (0: pure makespan).
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         lambda: f64,
         /// Time limit in seconds.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         time_limit: f64,
         /// Seconds per tick.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         tick: f64,
         /// Solver: auto, exact or cp.
         #[arg(long, default_value = "auto")]
@@ -72,9 +76,9 @@ pub enum BenchCommand {
         /// Sizes of the random instances.
         #[arg(long, value_delimiter = ',', default_value = "16,24,40")]
         sizes: Vec<usize>,
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         time_limit: f64,
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         lambda: f64,
         #[arg(long, default_value = "auto")]
         solver: String,
@@ -138,8 +142,9 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                     seed,
                 },
         } => {
-            let solver = scheduler::solver_by_name(&solver)
-                .ok_or_else(|| CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)")))?;
+            let solver = scheduler::solver_by_name(&solver).ok_or_else(|| {
+                CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)"))
+            })?;
             let params = PlanParams {
                 lambda: check_lambda(lambda)?,
                 ..PlanParams::default()
@@ -151,18 +156,33 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                     .iter()
                     .map(|f| task::load(f))
                     .collect::<Result<Vec<_>, _>>()?;
-                groups.insert(0, bench::Group { name: "files".into(), sets });
+                groups.insert(
+                    0,
+                    bench::Group {
+                        name: "files".into(),
+                        sets,
+                    },
+                );
             }
             let mut rows = Vec::new();
             for g in &groups {
-                let row = bench::run_group(g, solver.as_ref(), &params, limit).map_err(CliError::bad_input)?;
+                let row = bench::run_group(g, solver.as_ref(), &params, limit)
+                    .map_err(CliError::bad_input)?;
                 eprintln!("{}: done", g.name);
                 rows.push(row);
             }
-            println!("solver {}, lambda {}, time limit {} s, single thread", solver.name(), params.lambda, time_limit);
+            println!(
+                "solver {}, lambda {}, time limit {} s, single thread",
+                solver.name(),
+                params.lambda,
+                time_limit
+            );
             print!("{}", bench::table(&rows));
             if rows.iter().any(|r| r.invalid > 0) {
-                return Err(CliError { code: 1, message: "the validator rejected a schedule".into() });
+                return Err(CliError {
+                    code: 1,
+                    message: "the validator rejected a schedule".into(),
+                });
             }
             Ok(())
         }
@@ -232,10 +252,13 @@ fn schedule(
     json: bool,
 ) -> Result<(), CliError> {
     let set = task::load(file)?;
-    let solver = scheduler::solver_by_name(solver)
-        .ok_or_else(|| CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)")))?;
+    let solver = scheduler::solver_by_name(solver).ok_or_else(|| {
+        CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)"))
+    })?;
     if !(tick.is_finite() && tick > 0.0) {
-        return Err(CliError::bad_input(format!("--tick must be a positive number of seconds, got {tick}")));
+        return Err(CliError::bad_input(format!(
+            "--tick must be a positive number of seconds, got {tick}"
+        )));
     }
     let params = PlanParams {
         lambda: check_lambda(lambda)?,
@@ -254,7 +277,10 @@ fn schedule(
     {
         return Err(CliError {
             code: 1,
-            message: format!("internal error: the solver returned an invalid schedule: {}", violations[0]),
+            message: format!(
+                "internal error: the solver returned an invalid schedule: {}",
+                violations[0]
+            ),
         });
     }
     if json {
@@ -277,12 +303,25 @@ fn schedule(
     }
     match solution.status {
         scheduler::Status::Optimal | scheduler::Status::Feasible => Ok(()),
-        scheduler::Status::Infeasible => Err(CliError { code: 1, message: format!("{}: no schedule satisfies the rules", file.display()) }),
-        scheduler::Status::Unknown => Err(CliError { code: 1, message: format!("{}: no schedule found within the time limit", file.display()) }),
+        scheduler::Status::Infeasible => Err(CliError {
+            code: 1,
+            message: format!("{}: no schedule satisfies the rules", file.display()),
+        }),
+        scheduler::Status::Unknown => Err(CliError {
+            code: 1,
+            message: format!(
+                "{}: no schedule found within the time limit",
+                file.display()
+            ),
+        }),
     }
 }
 
-fn print_summary(set: &task::TaskSet, problem: &scheduler::Problem, solution: &scheduler::Solution) {
+fn print_summary(
+    set: &task::TaskSet,
+    problem: &scheduler::Problem,
+    solution: &scheduler::Solution,
+) {
     let per_agent: Vec<String> = problem
         .agents
         .iter()
@@ -309,7 +348,9 @@ fn print_summary(set: &task::TaskSet, problem: &scheduler::Problem, solution: &s
         "status {} | makespan {} | objective {} | lower bound {:.6} | gap {:.2} % | {:.2} ms ({}, {} nodes)",
         solution.status.name(),
         solution.makespan().map_or("-".into(), |m| m.to_string()),
-        solution.objective_ticks().map_or("-".into(), |o| format!("{o:.6}")),
+        solution
+            .objective_ticks()
+            .map_or("-".into(), |o| format!("{o:.6}")),
         solution.lower_bound_ticks(),
         100.0 * solution.gap().unwrap_or(1.0),
         solution.solve_ms(),
@@ -323,11 +364,16 @@ fn check_lambda(lambda: f64) -> Result<f64, CliError> {
     if lambda.is_finite() && lambda >= 0.0 {
         Ok(lambda)
     } else {
-        Err(CliError::bad_input(format!("--lambda must be finite and >= 0, got {lambda}")))
+        Err(CliError::bad_input(format!(
+            "--lambda must be finite and >= 0, got {lambda}"
+        )))
     }
 }
 
 fn time_limit_arg(seconds: f64) -> Result<std::time::Duration, CliError> {
-    std::time::Duration::try_from_secs_f64(seconds)
-        .map_err(|_| CliError::bad_input(format!("--time-limit must be a non-negative number of seconds, got {seconds}")))
+    std::time::Duration::try_from_secs_f64(seconds).map_err(|_| {
+        CliError::bad_input(format!(
+            "--time-limit must be a non-negative number of seconds, got {seconds}"
+        ))
+    })
 }

@@ -17,7 +17,12 @@ const GLYPHS: [char; 3] = ['░', '█', '▒'];
 /// row of labels at the tasks' starts (where they fit); an axis in ticks closes the chart.
 pub fn render(lanes: &[String], bars: &[Bar], width: usize) -> String {
     let end = bars.iter().map(|b| b.bounds[3]).max().unwrap_or(0).max(1);
-    let start = bars.iter().map(|b| b.bounds[0]).min().unwrap_or(0).min(end - 1);
+    let start = bars
+        .iter()
+        .map(|b| b.bounds[0])
+        .min()
+        .unwrap_or(0)
+        .min(end - 1);
     let span = (end - start) as f64;
     let width = width.max(10);
     let col = |t: i64| (((t - start) as f64 / span) * width as f64).round() as usize;
@@ -32,7 +37,11 @@ pub fn render(lanes: &[String], bars: &[Bar], width: usize) -> String {
             for k in 0..3 {
                 let (a, b) = (col(bar.bounds[k]), col(bar.bounds[k + 1]));
                 // A phase of positive length shows at least one glyph.
-                let b = if bar.bounds[k + 1] > bar.bounds[k] { b.max(a + 1) } else { b };
+                let b = if bar.bounds[k + 1] > bar.bounds[k] {
+                    b.max(a + 1)
+                } else {
+                    b
+                };
                 for g in glyphs.iter_mut().take(b.min(width + 1)).skip(a) {
                     *g = GLYPHS[k];
                 }
@@ -78,7 +87,12 @@ pub fn render(lanes: &[String], bars: &[Bar], width: usize) -> String {
         }
         t += step;
     }
-    let _ = writeln!(out, "{:>name_width$} └{}", "", axis.iter().collect::<String>());
+    let _ = writeln!(
+        out,
+        "{:>name_width$} └{}",
+        "",
+        axis.iter().collect::<String>()
+    );
     let _ = writeln!(
         out,
         "{:>name_width$}  {}",
@@ -112,8 +126,16 @@ mod tests {
     fn draws_each_lane_with_its_phases_and_labels() {
         let lanes = vec!["robot".to_string(), "human".to_string()];
         let bars = vec![
-            Bar { lane: 0, bounds: [0, 4, 7, 9], label: "t00".into() },
-            Bar { lane: 1, bounds: [0, 7, 10, 12], label: "t01".into() },
+            Bar {
+                lane: 0,
+                bounds: [0, 4, 7, 9],
+                label: "t00".into(),
+            },
+            Bar {
+                lane: 1,
+                bounds: [0, 7, 10, 12],
+                label: "t01".into(),
+            },
         ];
         let chart = render(&lanes, &bars, 24);
         let lines: Vec<&str> = chart.lines().collect();
@@ -124,7 +146,11 @@ mod tests {
         assert!(lines[3].contains("t01"));
         // Robot executes [4, 7) and the human [7, 10): the execution glyphs do not share columns.
         let exec_cols = |l: &str| -> Vec<usize> {
-            l.chars().enumerate().filter(|(_, c)| *c == '█').map(|(i, _)| i).collect()
+            l.chars()
+                .enumerate()
+                .filter(|(_, c)| *c == '█')
+                .map(|(i, _)| i)
+                .collect()
         };
         let (r, h) = (exec_cols(lines[0]), exec_cols(lines[2]));
         assert!(r.iter().all(|c| !h.contains(c)), "{chart}");

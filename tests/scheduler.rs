@@ -7,9 +7,7 @@ use std::time::Duration;
 use proptest::prelude::*;
 use tandem::scheduler::brute::brute_force;
 use tandem::scheduler::exact::ExactSearch;
-use tandem::scheduler::{
-    Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate,
-};
+use tandem::scheduler::{Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate};
 use tandem::task::generate;
 
 fn params(lambda: f64) -> PlanParams {
@@ -35,12 +33,15 @@ fn check_against_brute(problem: &Problem) -> Result<(), TestCaseError> {
         None => prop_assert_eq!(exact.status, Status::Infeasible),
         Some((best, _)) => {
             prop_assert_eq!(exact.status, Status::Optimal);
-            prop_assert_eq!(exact.objective, Some(best), "exact differs from brute force");
+            prop_assert_eq!(
+                exact.objective,
+                Some(best),
+                "exact differs from brute force"
+            );
             prop_assert_eq!(exact.bound, best);
             let schedule = exact.schedule.as_ref().expect("optimal has a schedule");
-            let eval = validate(problem, schedule).map_err(|v| {
-                TestCaseError::fail(format!("invalid schedule: {v:?}"))
-            })?;
+            let eval = validate(problem, schedule)
+                .map_err(|v| TestCaseError::fail(format!("invalid schedule: {v:?}")))?;
             prop_assert_eq!(eval.objective, best);
         }
     }
@@ -59,8 +60,7 @@ fn with_frozen_past(n: usize, seed: u64, lambda: f64) -> Result<(), TestCaseErro
     let plan = ExactSearch::default().solve(&offline, &settings(10_000));
     let plan = plan.schedule.expect("offline problems are feasible");
     let frozen = support::frozen_from(&plan, seed);
-    let problem =
-        Problem::with_frozen(&set, &params(lambda), &frozen).expect("valid frozen past");
+    let problem = Problem::with_frozen(&set, &params(lambda), &frozen).expect("valid frozen past");
     check_against_brute(&problem)
 }
 
@@ -130,7 +130,11 @@ fn exact_search_and_cp_model_agree() {
             if general.status != Status::Optimal {
                 continue; // The general model may time out; it must never disagree.
             }
-            assert_eq!(fast.objective, general.objective, "{} lambda {lambda}", set.name);
+            assert_eq!(
+                fast.objective, general.objective,
+                "{} lambda {lambda}",
+                set.name
+            );
             for sol in [&fast, &general] {
                 let eval = validate(&problem, sol.schedule.as_ref().expect("schedule"))
                     .expect("valid schedule");
@@ -140,4 +144,63 @@ fn exact_search_and_cp_model_agree() {
         }
     }
     assert!(compared >= 30, "only {compared} instances compared");
+}
+
+#[test]
+fn a_tiny_time_limit_returns_a_valid_schedule_and_a_sound_bound() {
+    for seed in 0..6 {
+        let set = generate::random_instance(40, 1000 + seed);
+        let problem = Problem::new(&set, &params(1.0)).expect("valid problem");
+        let sol = ExactSearch::default().solve(&problem, &settings(1));
+        assert!(
+            matches!(sol.status, Status::Optimal | Status::Feasible),
+            "{:?}",
+            sol.status
+        );
+        let schedule = sol
+            .schedule
+            .as_ref()
+            .expect("the opening dive always finishes");
+        let eval = validate(&problem, schedule).expect("valid");
+        assert_eq!(Some(eval.objective), sol.objective);
+        assert!(sol.bound <= eval.objective);
+        // The bound is a real bound: the proven optimum (long limit) is not below it.
+        let full = ExactSearch::default().solve(&problem, &settings(20_000));
+        if full.status == Status::Optimal {
+            assert!(sol.bound <= full.objective.expect("objective"));
+            assert!(full.objective <= sol.objective);
+        }
+    }
+}
+
+#[test]
+fn a_valid_incumbent_warm_starts_and_an_invalid_one_is_ignored() {
+    let set = generate::random_instance(24, 5);
+    let problem = Problem::new(&set, &params(1.0)).expect("valid problem");
+    let cold = ExactSearch::default().solve(&problem, &settings(5_000));
+    assert_eq!(cold.status, Status::Optimal);
+    let warm = ExactSearch::default().solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::from_secs(5),
+            incumbent: cold.schedule.clone(),
+        },
+    );
+    assert_eq!(warm.status, Status::Optimal);
+    assert_eq!(warm.objective, cold.objective);
+    assert_eq!(
+        warm.stats.solutions, 0,
+        "nothing beats an optimal incumbent"
+    );
+    let mut broken = cold.schedule.clone().expect("schedule");
+    broken.tasks[0].start -= 1;
+    let ignored = ExactSearch::default().solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::from_secs(5),
+            incumbent: Some(broken),
+        },
+    );
+    assert_eq!(ignored.objective, cold.objective);
+    assert!(ignored.stats.solutions > 0);
 }

@@ -10,7 +10,10 @@ pub fn root_bound(problem: &Problem) -> i64 {
     let mut penalty = 0;
     for t in &problem.tasks {
         // Earliest timing of each agent choice on its own; the task's length there is minimal too.
-        let earliest = t.agents.iter().map(|ta| (ta, t.times(ta, t.release(ta, now), now)));
+        let earliest = t
+            .agents
+            .iter()
+            .map(|ta| (ta, t.times(ta, t.release(ta, now), now)));
         let end = earliest.clone().map(|(_, tt)| tt.end).min().unwrap_or(now);
         makespan = makespan.max(end);
         penalty += earliest

@@ -174,7 +174,10 @@ fn enumerate_orders(problem: &Problem, alloc: &[usize], best: &mut Option<(i64, 
                 && any_positive(i)
                 && any_positive(j)
             {
-                pairs.push(Disjunction { a: span(i), b: span(j) });
+                pairs.push(Disjunction {
+                    a: span(i),
+                    b: span(j),
+                });
             }
             for ki in 0..3 {
                 for kj in 0..3 {

@@ -8,12 +8,19 @@
 //! [`ExactSearch::supports`]). Given the sequence and the agents, the earliest schedule is a
 //! longest path, built one task at a time. So the search branches on (next task, its agent),
 //! times it at once, and prunes with:
-//! - lower bounds: the area's remaining work, agent loads (with a fractional split of the
-//!   allocatable tasks between two agents), and heads plus tails along precedence chains;
+//! - lower bounds: the area's remaining work; agent loads, which start no earlier than the
+//!   agent's first preparation before the area frees up; for two agents, the split of the
+//!   allocatable work made of whole tasks (a subset-sum table per set of unplaced tasks), and a
+//!   Lagrangian bound on makespan plus rejection penalty; heads plus tails along precedence
+//!   chains;
 //! - dominance: two partial schedules of the same task set are compared on (agent free times,
 //!   resource free times, penalty); one that is no better anywhere is dropped.
-//! Depth-first, children in bound order, so the first dive is a good list schedule and later
-//! ones improve it. The subtree bounds it returns make the reported lower bound exact.
+//!
+//! An opening dive (children in bound order) gives the first schedule. Then the search runs in
+//! passes of iterative widening: each pass explores only nodes whose bound is within a
+//! threshold, from the root bound upwards, so that a tight bound proves the optimum in a few
+//! hundred nodes. Every pass returns the smallest bound it left unexplored, which makes the
+//! reported lower bound exact.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -97,7 +104,11 @@ impl Solver for ExactSearch {
                 } else {
                     Status::Feasible
                 };
-                let bound = if status == Status::Optimal { obj } else { bound };
+                let bound = if status == Status::Optimal {
+                    obj
+                } else {
+                    bound
+                };
                 (status, Some(sched), Some(obj), bound)
             }
             None if timed_out => (Status::Unknown, None, None, bound.max(root_bound)),
@@ -224,6 +235,9 @@ struct Work {
     flexible: bool,
 }
 
+/// A child of a node: (bound, execution start, open task, choice, node).
+type Kid = (i64, i64, usize, usize, Node);
+
 struct Search<'a> {
     problem: &'a Problem,
     shape: Shape,
@@ -259,7 +273,7 @@ struct Search<'a> {
     splits: HashMap<u128, Split, BuildHasherDefault<SetHasher>>,
     flexible_mask: u128,
     /// Child buffers per depth.
-    kids: Vec<Vec<(i64, i64, usize, usize, Node)>>,
+    kids: Vec<Vec<Kid>>,
     deadline: Instant,
     timed_out: bool,
     nodes: u64,
@@ -303,7 +317,11 @@ impl<'a> Search<'a> {
             let Some(tt) = f else { continue };
             let t = &problem.tasks[i];
             agent_free[tt.agent] = agent_free[tt.agent].max(tt.end);
-            let seen = [true, true, t.observed.is_some_and(|o| o.completion_start.is_some())];
+            let seen = [
+                true,
+                true,
+                t.observed.is_some_and(|o| o.completion_start.is_some()),
+            ];
             for k in 0..3 {
                 let (a, b) = tt.phase(k);
                 if b > a && t.uses[k] != 0 {
@@ -412,7 +430,9 @@ impl<'a> Search<'a> {
             })
             .collect();
         let mut by_ratio: Vec<usize> = (0..open.len()).filter(|&k| work[k].flexible).collect();
-        by_ratio.sort_by(|&a, &b| (work[a].on[0] * work[b].on[1]).cmp(&(work[b].on[0] * work[a].on[1])));
+        by_ratio.sort_by(|&a, &b| {
+            (work[a].on[0] * work[b].on[1]).cmp(&(work[b].on[0] * work[a].on[1]))
+        });
         let mut by_switch = by_ratio.clone();
         by_switch.sort_by(|&a, &b| switch_price(&work[a]).total_cmp(&switch_price(&work[b])));
         let mut root = Node {
@@ -534,7 +554,12 @@ impl<'a> Search<'a> {
         let unplaced = self.all_placed() & !node.placed;
         let now = self.problem.now;
         let m = self.n_agents;
-        let mut makespan = node.agent_free[..m].iter().copied().max().unwrap_or(0).max(now);
+        let mut makespan = node.agent_free[..m]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .max(now);
         if unplaced == 0 {
             return Problem::objective_units(makespan, node.penalty);
         }
@@ -639,7 +664,10 @@ impl<'a> Search<'a> {
         let load = self.loads(node, unplaced, self.area_free(node, unplaced));
         let flexible = unplaced & self.flexible_mask;
         let work = &self.work;
-        let split = self.splits.entry(flexible).or_insert_with(|| Split::of(work, flexible));
+        let split = self
+            .splits
+            .entry(flexible)
+            .or_insert_with(|| Split::of(work, flexible));
         // Penalties outside the flexible tasks are known exactly or by their floor.
         let mut other_penalty = node.penalty + node.penalty_floor;
         let mut rest = flexible;
@@ -788,15 +816,20 @@ impl<'a> Search<'a> {
         }
         let mut step = super::OBJECTIVE_SCALE;
         let mut threshold = root_bound;
+        // What the completed passes proved.
+        let mut proven = root_bound;
         loop {
             self.memo.clear();
             self.threshold = threshold;
             self.deferred = INF;
-            let bound = self.dfs(&root, root_bound).max(root_bound);
+            let bound = self.dfs(&root, root_bound).max(proven);
             let best = self.best.as_ref().map_or(INF, |(b, _)| *b);
             if self.timed_out || self.deferred >= best || self.deferred == INF {
                 return bound.min(best);
             }
+            // Everything within the threshold is explored: the optimum is the incumbent or
+            // lies beyond the smallest deferred bound.
+            proven = proven.max(self.deferred.min(best));
             threshold = self.deferred.max(threshold + step);
             step *= 2;
         }

@@ -12,7 +12,9 @@ pub mod problem;
 pub mod schedule;
 pub mod validate;
 
-pub use problem::{Estimate, Frozen, Observed, PlanParams, Problem, ProblemError, ProblemTask, TaskAgent};
+pub use problem::{
+    Estimate, Frozen, Observed, PlanParams, Problem, ProblemError, ProblemTask, TaskAgent,
+};
 pub use schedule::{Schedule, SearchStats, Solution, Status, TaskTimes};
 pub use validate::{Evaluation, Violation, validate};
 

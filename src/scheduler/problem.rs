@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::task::{AgentIdx, Phase, PerPhase, TaskIdx, TaskSet};
+use crate::task::{AgentIdx, PerPhase, Phase, TaskIdx, TaskSet};
 
 use super::OBJECTIVE_SCALE;
 

@@ -62,7 +62,9 @@ pub fn validate(problem: &Problem, schedule: &Schedule) -> Result<Evaluation, Ve
         penalty += ta.penalty * (st.end - st.start);
         let bounds = [st.start, st.execution_start, st.completion_start, st.end];
         if bounds.windows(2).any(|w| w[0] > w[1]) {
-            say(format!("{id}: phase boundaries {bounds:?} are not in order"));
+            say(format!(
+                "{id}: phase boundaries {bounds:?} are not in order"
+            ));
             continue;
         }
         match task.observed {
@@ -94,7 +96,10 @@ pub fn validate(problem: &Problem, schedule: &Schedule) -> Result<Evaluation, Ve
                     if let Some(t) = seen[k]
                         && bounds[k] != t
                     {
-                        say(format!("{id}: observed boundary {k} was {t}, schedule says {}", bounds[k]));
+                        say(format!(
+                            "{id}: observed boundary {k} was {t}, schedule says {}",
+                            bounds[k]
+                        ));
                     }
                 }
                 for k in 0..3 {
@@ -120,7 +125,11 @@ pub fn validate(problem: &Problem, schedule: &Schedule) -> Result<Evaluation, Ve
                     }
                     for k in open..3 {
                         if bounds[k + 1] - bounds[k] != ta.dur[k] {
-                            say(format!("{id}: phase {k} lasts {} ticks, planned {}", bounds[k + 1] - bounds[k], ta.dur[k]));
+                            say(format!(
+                                "{id}: phase {k} lasts {} ticks, planned {}",
+                                bounds[k + 1] - bounds[k],
+                                ta.dur[k]
+                            ));
                         }
                     }
                 }
@@ -138,7 +147,10 @@ pub fn validate(problem: &Problem, schedule: &Schedule) -> Result<Evaluation, Ve
                 && !(fact[i][0] && fact[j][0])
                 && overlap((a.start, a.end), (b.start, b.end))
             {
-                say(format!("{} and {} overlap on agent #{}", ti.id, tj.id, a.agent));
+                say(format!(
+                    "{} and {} overlap on agent #{}",
+                    ti.id, tj.id, a.agent
+                ));
             }
             // Rule 2: phases sharing a resource do not overlap.
             for ki in 0..3 {

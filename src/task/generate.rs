@@ -109,7 +109,10 @@ fn describe(case: u8) -> (&'static str, &'static str) {
         5 => ("case-5", "chain dependencies k <- k+4, allocatable tasks"),
         6 => ("case-6", "complex dependencies, allocatable tasks"),
         7 => ("case-7", "random dependency graph, random agent subsets"),
-        _ => ("case-8", "seven tasks, small dependency graph, allocatable tasks"),
+        _ => (
+            "case-8",
+            "seven tasks, small dependency graph, allocatable tasks",
+        ),
     }
 }
 
@@ -139,7 +142,10 @@ pub fn draw_allocations(case: u8, n: usize, rng: &mut ChaCha8Rng) -> Vec<Allocat
 /// One phase: two integer means from [1, 15), sorted; stds round(0.2 mean) and round(0.6 mean);
 /// Dirichlet(1, 1) weights with the short mode the heavier.
 pub fn paper_phase(rng: &mut ChaCha8Rng) -> Duration {
-    let mut means = [rng.random_range(1..15) as f64, rng.random_range(1..15) as f64];
+    let mut means = [
+        rng.random_range(1..15) as f64,
+        rng.random_range(1..15) as f64,
+    ];
     means.sort_by(f64::total_cmp);
     let u: f64 = rng.random();
     let (heavy, light) = if u >= 0.5 { (u, 1.0 - u) } else { (1.0 - u, u) };
@@ -163,7 +169,11 @@ pub fn paper_phase(rng: &mut ChaCha8Rng) -> Duration {
 /// rejection probability drawn from Uniform(0, 1).
 pub fn paper_task(k: usize, agents: &[usize], rng: &mut ChaCha8Rng) -> Task {
     let duration = [paper_phase(rng), paper_phase(rng), paper_phase(rng)];
-    let reject_human = if agents.len() > 1 { rng.random::<f64>() } else { 0.0 };
+    let reject_human = if agents.len() > 1 {
+        rng.random::<f64>()
+    } else {
+        0.0
+    };
     Task {
         id: format!("t{k:02}"),
         options: agents
@@ -261,7 +271,10 @@ pub fn random_instance(n: usize, seed: u64) -> TaskSet {
     let shape_name = ["ND", "XD", "CD", "DAG"][shape];
     TaskSet {
         name: format!("random-{n}-{seed}"),
-        description: format!("{shape_name}, {}", if allocatable { "allocatable" } else { "fixed" }),
+        description: format!(
+            "{shape_name}, {}",
+            if allocatable { "allocatable" } else { "fixed" }
+        ),
         agents: vec!["robot".into(), "human".into()],
         resources: vec!["assembly_area".into()],
         tasks,

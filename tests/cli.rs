@@ -1,0 +1,200 @@
+//! The `tandem` binary: schedule output, generation and argument errors.
+
+use std::path::Path;
+use std::process::Command;
+
+use tandem::scheduler::{PlanParams, Problem, Schedule, TaskTimes, validate};
+use tandem::task;
+
+fn tandem(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run tandem")
+}
+
+/// Reads the spec's JSON schedule back into a [`Schedule`] for the validator.
+fn schedule_from_json(problem: &Problem, json: &serde_json::Value) -> Schedule {
+    let tasks = json["tasks"].as_array().expect("tasks array");
+    let mut times = vec![None; problem.tasks.len()];
+    for t in tasks {
+        let i = problem
+            .tasks
+            .iter()
+            .position(|pt| pt.id == t["id"].as_str().expect("id"))
+            .expect("known id");
+        let agent = problem
+            .agents
+            .iter()
+            .position(|a| a == t["agent"].as_str().expect("agent"))
+            .expect("known agent");
+        let at = |phase: &str, k: usize| t[phase][k].as_i64().expect("tick");
+        assert_eq!(at("preparation", 1), at("execution", 0));
+        assert_eq!(at("execution", 1), at("completion", 0));
+        times[i] = Some(TaskTimes {
+            agent,
+            start: at("preparation", 0),
+            execution_start: at("execution", 0),
+            completion_start: at("completion", 0),
+            end: at("completion", 1),
+        });
+    }
+    Schedule {
+        tasks: times
+            .into_iter()
+            .map(|t| t.expect("every task scheduled"))
+            .collect(),
+    }
+}
+
+#[test]
+fn schedule_json_is_the_spec_output_and_valid() {
+    for (file, lambda) in [
+        ("tasks/case6.toml", "1"),
+        ("tasks/case8.toml", "0"),
+        ("tasks/wall.toml", "1"),
+    ] {
+        let out = tandem(&["schedule", file, "--json", "--lambda", lambda]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        let keys: Vec<&str> = json
+            .as_object()
+            .expect("object")
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "status",
+                "objective",
+                "makespan",
+                "lower_bound",
+                "solve_ms",
+                "tick",
+                "tasks"
+            ]
+        );
+        assert_eq!(json["status"], "optimal");
+        assert_eq!(json["objective"], json["lower_bound"]);
+        let set = task::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).expect("loads");
+        let params = PlanParams {
+            lambda: lambda.parse().expect("lambda"),
+            ..PlanParams::default()
+        };
+        let problem = Problem::new(&set, &params).expect("problem");
+        let schedule = schedule_from_json(&problem, &json);
+        let eval = validate(&problem, &schedule).expect("valid schedule");
+        assert_eq!(Some(eval.makespan), json["makespan"].as_i64());
+        let objective = json["objective"].as_f64().expect("objective");
+        assert!((objective - Problem::units_to_ticks(eval.objective)).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn schedule_prints_a_gantt_row_per_agent_and_a_summary() {
+    let out = tandem(&["schedule", "tasks/case6.toml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.lines().any(|l| l.starts_with("robot │")), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("human │")), "{text}");
+    assert!(text.contains("status optimal"), "{text}");
+    assert!(text.contains("tasks per agent: robot"), "{text}");
+}
+
+#[test]
+fn generate_is_deterministic_and_matches_the_shipped_cases() {
+    for case in 1..=8u8 {
+        let out = tandem(&["generate", "--case", &case.to_string(), "--seed", "0"]);
+        assert!(out.status.success());
+        let shipped = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tasks/case{case}.toml")),
+        )
+        .expect("shipped case");
+        assert_eq!(String::from_utf8_lossy(&out.stdout), shipped, "case {case}");
+    }
+    let a = tandem(&["generate", "--case", "4", "--seed", "7"]);
+    let b = tandem(&["generate", "--case", "4", "--seed", "8"]);
+    assert_ne!(a.stdout, b.stdout, "different seeds draw different jobs");
+}
+
+#[test]
+fn generated_cases_follow_the_study() {
+    for seed in 0..20 {
+        for case in 1..=8u8 {
+            let set = task::generate::case(case, seed).expect("case");
+            let n = if case == 8 { 7 } else { 16 };
+            assert_eq!(set.tasks.len(), n);
+            let allocatable = set.allocatable_count();
+            if case <= 3 {
+                assert_eq!(allocatable, 0);
+                let robot = set.tasks.iter().filter(|t| t.options[0].agent == 0).count();
+                assert_eq!(robot, 8, "cases 1-3 have eight tasks per agent");
+            }
+            for t in &set.tasks {
+                for o in &t.options {
+                    for d in &o.duration {
+                        let [short, long] = [d.modes[0], d.modes[1]];
+                        assert!(short.mean <= long.mean && short.weight >= long.weight);
+                        assert!(
+                            (1.0..15.0).contains(&short.mean) && (1.0..15.0).contains(&long.mean)
+                        );
+                        assert_eq!(short.std, (0.2 * short.mean).round());
+                        assert_eq!(long.std, (0.6 * long.mean).round());
+                    }
+                    assert!(o.reject == 0.0 || (t.is_allocatable() && o.agent == 1));
+                }
+            }
+            let edges = set.edge_count();
+            let expected = match case {
+                1 | 4 => Some(0),
+                2 | 5 => Some(12),
+                3 | 6 => Some(30),
+                8 => Some(5),
+                _ => None,
+            };
+            if let Some(e) = expected {
+                assert_eq!(edges, e, "case {case}");
+            }
+            // The file round-trips.
+            assert_eq!(
+                task::parse(&task::to_toml(&set), "gen").expect("parses"),
+                set
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_arguments_exit_2_with_a_reason() {
+    for (args, phrase) in [
+        (
+            vec!["schedule", "tasks/case6.toml", "--lambda", "-1"],
+            "--lambda",
+        ),
+        (
+            vec!["schedule", "tasks/case6.toml", "--tick", "0"],
+            "--tick",
+        ),
+        (
+            vec!["schedule", "tasks/case6.toml", "--time-limit", "-2"],
+            "--time-limit",
+        ),
+        (
+            vec!["schedule", "tasks/case6.toml", "--solver", "magic"],
+            "unknown solver",
+        ),
+        (vec!["schedule", "tasks/nope.toml"], "nope.toml"),
+        (vec!["generate", "--case", "9"], "9"),
+    ] {
+        let out = tandem(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(phrase), "{args:?}: {err}");
+    }
+}
