@@ -68,7 +68,7 @@ pub enum Command {
 pub enum BenchCommand {
     /// Solve the shipped cases and seeded random instances; print solve-time percentiles.
     Solver {
-        /// Task files to add (default: tasks/case*.toml).
+        /// Task files to solve as a first group (default: the shipped tasks/*.toml).
         files: Vec<PathBuf>,
         /// Random instances per size.
         #[arg(long, default_value_t = 50)]
@@ -151,6 +151,12 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             };
             let limit = time_limit_arg(time_limit)?;
             let mut groups = bench::default_groups(&sizes, instances, seed);
+            // The given files, or the shipped ones.
+            let (name, files) = if files.is_empty() {
+                ("shipped tasks/*.toml", shipped_task_files())
+            } else {
+                ("files", files)
+            };
             if !files.is_empty() {
                 let sets = files
                     .iter()
@@ -159,7 +165,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                 groups.insert(
                     0,
                     bench::Group {
-                        name: "files".into(),
+                        name: name.into(),
                         sets,
                     },
                 );
@@ -358,6 +364,19 @@ fn print_summary(
         solution.stats.nodes
     );
     println!("tasks per agent: {}", per_agent.join(", "));
+}
+
+/// `tasks/*.toml` in the working directory, sorted; empty when there is none.
+fn shipped_task_files() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir("tasks")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
 }
 
 fn check_lambda(lambda: f64) -> Result<f64, CliError> {

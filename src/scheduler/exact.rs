@@ -221,6 +221,57 @@ struct Node {
     area_work: i64,
     fixed_load: [i64; MAX_AGENTS],
     penalty_floor: i64,
+    /// Shortest work of the unplaced tasks with several agents that are not split two ways.
+    spread_min: i64,
+}
+
+/// Static orders of the open tasks' choices, so that a bound finds the smallest (or largest)
+/// value among the unplaced tasks by skipping the placed ones at the front.
+#[derive(Clone, Debug, Default)]
+struct SortedChoices {
+    /// Per agent: (release, task) of tasks not under way, ascending.
+    release: Vec<Vec<(i64, usize)>>,
+    /// Per agent: (preparation, task), ascending and descending.
+    prep_ascending: Vec<Vec<(i64, usize)>>,
+    prep_descending: Vec<Vec<(i64, usize)>>,
+    /// (shortest completion, task), ascending.
+    completion: Vec<(i64, usize)>,
+}
+
+impl SortedChoices {
+    fn of(open: &[Open], n_agents: usize) -> SortedChoices {
+        let mut s = SortedChoices {
+            release: vec![Vec::new(); n_agents],
+            prep_ascending: vec![Vec::new(); n_agents],
+            prep_descending: vec![Vec::new(); n_agents],
+            completion: Vec::new(),
+        };
+        for (k, o) in open.iter().enumerate() {
+            s.completion.push((o.min_completion, k));
+            if o.holder {
+                continue;
+            }
+            for ch in &o.choices {
+                s.release[ch.agent].push((ch.release, k));
+                s.prep_ascending[ch.agent].push((ch.dur[0], k));
+                s.prep_descending[ch.agent].push((ch.dur[0], k));
+            }
+        }
+        for a in 0..n_agents {
+            s.release[a].sort_unstable();
+            s.prep_ascending[a].sort_unstable();
+            s.prep_descending[a].sort_unstable_by(|x, y| y.cmp(x));
+        }
+        s.completion.sort_unstable();
+        s
+    }
+}
+
+/// The first value in `list` whose task is unplaced.
+fn first_unplaced(list: &[(i64, usize)], unplaced: u128) -> Option<i64> {
+    list.iter()
+        .find(|(_, k)| unplaced >> k & 1 == 1)
+        .map(|(v, _)| *v)
 }
 
 /// Per open task, what the bounds need.
@@ -248,6 +299,9 @@ struct Search<'a> {
     /// Flexible tasks by the price of agent 0's time at which they switch to agent 1.
     by_switch: Vec<usize>,
     has_edges: bool,
+    sorted: SortedChoices,
+    /// Open tasks under way (their preparation was observed).
+    holders: u128,
     /// Fixed times of the tasks whose execution was observed.
     fixed: Vec<Option<TaskTimes>>,
     root: Node,
@@ -443,6 +497,7 @@ impl<'a> Search<'a> {
             area_work: 0,
             fixed_load: [0; MAX_AGENTS],
             penalty_floor: 0,
+            spread_min: 0,
         };
         for (k, o) in open.iter().enumerate() {
             root.area_work += o.min_exec;
@@ -450,8 +505,15 @@ impl<'a> Search<'a> {
             if !work[k].flexible && !o.holder && o.choices.len() == 1 {
                 root.fixed_load[o.choices[0].agent] += work[k].on[o.choices[0].agent];
             }
+            if !work[k].flexible && o.choices.len() > 1 {
+                root.spread_min += work[k].on[..n_agents].iter().copied().min().unwrap_or(0);
+            }
         }
         let has_edges = open.iter().any(|o| o.preds != 0);
+        let sorted = SortedChoices::of(&open, n_agents);
+        let holders = (0..open.len())
+            .filter(|&k| open[k].holder)
+            .fold(0u128, |m, k| m | 1 << k);
         let flexible_mask = (0..open.len())
             .filter(|&k| work[k].flexible)
             .fold(0u128, |m, k| m | 1 << k);
@@ -463,6 +525,8 @@ impl<'a> Search<'a> {
             by_ratio,
             by_switch,
             has_edges,
+            sorted,
+            holders,
             fixed,
             root,
             agent_holder,
@@ -546,6 +610,13 @@ impl<'a> Search<'a> {
         if !self.work[k].flexible && !o.holder && o.choices.len() == 1 {
             next.fixed_load[ch.agent] -= self.work[k].on[ch.agent];
         }
+        if !self.work[k].flexible && o.choices.len() > 1 {
+            next.spread_min -= self.work[k].on[..self.n_agents]
+                .iter()
+                .copied()
+                .min()
+                .unwrap_or(0);
+        }
         next
     }
 
@@ -565,27 +636,26 @@ impl<'a> Search<'a> {
         }
         let area_free = self.area_free(node, unplaced);
         let load = self.loads(node, unplaced, area_free);
+        // Earliest next execution: per agent, no sooner than its earliest release and than its
+        // free time plus its shortest preparation; a task under way at its own release.
         let mut first = INF;
-        let mut min_completion = INF;
-        let mut flexible_min = 0;
-        let mut rest = unplaced;
-        while rest != 0 {
-            let k = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let o = &self.open[k];
-            min_completion = min_completion.min(o.min_completion);
-            for ch in &o.choices {
-                let ready = if o.holder {
-                    ch.release
-                } else {
-                    ch.release.max(node.agent_free[ch.agent] + ch.dur[0])
-                };
-                first = first.min(ready);
-            }
-            if !self.work[k].flexible && o.choices.len() > 1 {
-                flexible_min += self.work[k].on[..m].iter().copied().min().unwrap_or(0);
-            }
+        for a in 0..m {
+            let (Some(release), Some(prep)) = (
+                first_unplaced(&self.sorted.release[a], unplaced),
+                first_unplaced(&self.sorted.prep_ascending[a], unplaced),
+            ) else {
+                continue;
+            };
+            first = first.min(release.max(node.agent_free[a] + prep));
         }
+        let mut holders = self.holders & unplaced;
+        while holders != 0 {
+            let k = holders.trailing_zeros() as usize;
+            holders &= holders - 1;
+            first = first.min(self.open[k].choices[0].release);
+        }
+        let min_completion = first_unplaced(&self.sorted.completion, unplaced).unwrap_or(0);
+        let flexible_min = node.spread_min;
         makespan = makespan.max(first.max(area_free) + node.area_work + min_completion);
         makespan = makespan.max(load[..m].iter().copied().max().unwrap_or(0));
         let mut objective = 0;
@@ -596,9 +666,6 @@ impl<'a> Search<'a> {
         if flexible_min > 0 {
             let total: i64 = load[..m].iter().sum::<i64>() + flexible_min;
             makespan = makespan.max(div_ceil(total, m as i64));
-        }
-        if self.has_edges {
-            makespan = makespan.max(self.chain_bound(node, unplaced, area_free));
         }
         objective.max(Problem::objective_units(
             makespan,
@@ -623,13 +690,9 @@ impl<'a> Search<'a> {
         let now = self.problem.now;
         let m = self.n_agents;
         let mut longest_prep = [-1i64; MAX_AGENTS];
-        let mut rest = unplaced;
-        while rest != 0 {
-            let k = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            for ch in &self.open[k].choices {
-                longest_prep[ch.agent] = longest_prep[ch.agent].max(ch.dur[0]);
-            }
+        for a in 0..m {
+            longest_prep[a] =
+                first_unplaced(&self.sorted.prep_descending[a], unplaced).unwrap_or(-1);
         }
         let mut load = [0i64; MAX_AGENTS];
         for a in 0..m {
@@ -654,14 +717,24 @@ impl<'a> Search<'a> {
         load
     }
 
-    /// `bound` raised by the integer split of the flexible work between two agents: the loads
-    /// must be made of whole tasks, which often rules out a perfect balance.
+    /// `bound` raised by the bounds too costly for every child: heads plus tails along
+    /// precedence chains, and the integer split of the flexible work between two agents (the
+    /// loads are made of whole tasks, which often rules out a perfect balance).
     fn node_bound(&mut self, node: &Node, bound: i64) -> i64 {
+        let unplaced = self.all_placed() & !node.placed;
+        let area_free = self.area_free(node, unplaced);
+        let mut bound = bound;
+        if self.has_edges {
+            let chain = self.chain_bound(node, unplaced, area_free);
+            bound = bound.max(Problem::objective_units(
+                chain,
+                node.penalty + node.penalty_floor,
+            ));
+        }
         if self.n_agents != 2 || self.flexible_mask == 0 {
             return bound;
         }
-        let unplaced = self.all_placed() & !node.placed;
-        let load = self.loads(node, unplaced, self.area_free(node, unplaced));
+        let load = self.loads(node, unplaced, area_free);
         let flexible = unplaced & self.flexible_mask;
         let work = &self.work;
         let split = self
