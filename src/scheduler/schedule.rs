@@ -130,7 +130,8 @@ impl Solution {
             "status": self.status.name(),
             "objective": self.objective_ticks().map(round6),
             "makespan": self.makespan(),
-            "lower_bound": round6(self.lower_bound_ticks()),
+            // No finite bound exists for an infeasible problem.
+            "lower_bound": (self.status != Status::Infeasible).then(|| round6(self.lower_bound_ticks())),
             "solve_ms": (self.solve_ms() * 1e3).round() / 1e3,
             "tick": problem.tick,
             "tasks": tasks,
