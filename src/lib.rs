@@ -2,6 +2,43 @@
 //!
 //! Data flows one way: task file ([`task`]) → model and schedule ([`scheduler`]) → (later) the
 //! executive, the behavior tree, the driver and the world.
+//!
+//! ```
+//! use tandem::scheduler::{AutoSolver, PlanParams, Problem, SolveSettings, Solver, Status, validate};
+//!
+//! let set = tandem::task::parse(
+//!     r#"
+//! version = 1
+//! name = "two bricks"
+//! agents = ["robot", "human"]
+//! resources = ["assembly_area"]
+//! [defaults]
+//! resources = { execution = ["assembly_area"] }
+//! [[task]]
+//! id = "t00"
+//! agents = ["robot"]
+//! [task.duration.robot]
+//! preparation = 4
+//! execution = 3
+//! completion = 2
+//! [[task]]
+//! id = "t01"
+//! agents = ["human"]
+//! [task.duration.human]
+//! preparation = 2
+//! execution = 3
+//! completion = 1
+//! "#,
+//!     "two.toml",
+//! )?;
+//! let problem = Problem::new(&set, &PlanParams::default())?;
+//! let solution = AutoSolver.solve(&problem, &SolveSettings::default());
+//! assert_eq!(solution.status, Status::Optimal);
+//! // The human executes in [2, 5) while the robot prepares; the robot then executes in [5, 8).
+//! assert_eq!(solution.makespan(), Some(10));
+//! validate(&problem, solution.schedule.as_ref().expect("a schedule")).expect("valid");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 // Index loops over parallel per-task and per-phase arrays read like the model's sums.
 #![allow(clippy::needless_range_loop)]
