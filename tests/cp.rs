@@ -340,28 +340,6 @@ fn random_set(n: usize, seed: u64) -> TaskSet {
     ts
 }
 
-/// Solve times by size (run with `--ignored --nocapture`).
-#[test]
-#[ignore]
-fn measure_solve_times() {
-    for n in [10, 15, 20, 25, 30, 40] {
-        for seed in 0..3 {
-            let problem = Problem::new(&random_set(n, 300 + seed), &params(1.0)).unwrap();
-            let sol = solve(&problem, Duration::from_secs(10));
-            println!(
-                "n={n} seed={seed} {:?} {:.1} ms objective {:?} bound {} gap {:.3} solutions {} nodes {}",
-                sol.status,
-                sol.solve_ms(),
-                sol.objective_ticks(),
-                sol.lower_bound_ticks(),
-                sol.gap().unwrap_or(1.0),
-                sol.stats.solutions,
-                sol.stats.nodes
-            );
-        }
-    }
-}
-
 /// The least objective over every agent choice and execution start, by enumeration.
 fn brute_force(problem: &Problem) -> Option<i64> {
     let horizon = problem.horizon();
