@@ -2,7 +2,10 @@
 
 use std::time::Duration;
 
-use crate::scheduler::{PlanParams, Problem, SolveSettings, Solver, Status, validate};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::scheduler::{Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate};
 use crate::task::{TaskSet, generate};
 
 /// One group of instances in the table.
@@ -62,19 +65,35 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[rank - 1]
 }
 
+/// Which durations the benchmark plans with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Planning {
+    /// Mixture means (the spec's default estimate).
+    Mean,
+    /// One seeded sample per task, agent and phase, as the paper's CP-SAT planned.
+    Sample,
+}
+
 /// Solves every instance of `group` single-threaded and summarises.
 pub fn run_group(
     group: &Group,
     solver: &dyn Solver,
     params: &PlanParams,
+    planning: Planning,
+    seed: u64,
     time_limit: Duration,
 ) -> Result<Row, String> {
     let mut times = Vec::new();
     let (mut proven, mut close, mut invalid) = (0, 0, 0);
     let mut worst_gap: f64 = 0.0;
     let mut overshoot = f64::NEG_INFINITY;
-    for set in &group.sets {
-        let problem = Problem::new(set, params).map_err(|e| format!("{}: {e}", set.name))?;
+    for (i, set) in group.sets.iter().enumerate() {
+        let mut params = params.clone();
+        if planning == Planning::Sample {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (i as u64).wrapping_mul(0x9e37_79b9));
+            params.estimate = Estimate::Seconds(set.sample_durations(&mut rng));
+        }
+        let problem = Problem::new(set, &params).map_err(|e| format!("{}: {e}", set.name))?;
         let settings = SolveSettings {
             time_limit,
             incumbent: None,

@@ -82,6 +82,9 @@ pub enum BenchCommand {
         lambda: f64,
         #[arg(long, default_value = "auto")]
         solver: String,
+        /// Plan on mixture means, or on one seeded sample per task and agent (the paper).
+        #[arg(long, value_enum, default_value = "mean")]
+        planning: bench::Planning,
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
@@ -139,6 +142,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                     time_limit,
                     lambda,
                     solver,
+                    planning,
                     seed,
                 },
         } => {
@@ -172,15 +176,16 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             }
             let mut rows = Vec::new();
             for g in &groups {
-                let row = bench::run_group(g, solver.as_ref(), &params, limit)
+                let row = bench::run_group(g, solver.as_ref(), &params, planning, seed, limit)
                     .map_err(CliError::bad_input)?;
                 eprintln!("{}: done", g.name);
                 rows.push(row);
             }
             println!(
-                "solver {}, lambda {}, time limit {} s, single thread",
+                "solver {}, lambda {}, planning on {:?}, time limit {} s, single thread",
                 solver.name(),
                 params.lambda,
+                planning,
                 time_limit
             );
             print!("{}", bench::table(&rows));

@@ -77,6 +77,29 @@ impl Duration {
     pub fn mean(&self) -> f64 {
         self.modes.iter().map(|m| m.weight * m.mean).sum()
     }
+
+    /// One draw in seconds, as the paper samples: a mode by weight, a normal draw from it,
+    /// rounded to whole seconds and at least 1. A fixed duration is returned as it is.
+    pub fn sample<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        use rand::RngExt;
+        use rand_distr::{Distribution, Normal};
+        if self.is_fixed() {
+            return self.modes[0].mean;
+        }
+        let u: f64 = rng.random();
+        let mut acc = 0.0;
+        let mut mode = self.modes[self.modes.len() - 1];
+        for m in &self.modes {
+            acc += m.weight;
+            if u < acc {
+                mode = *m;
+                break;
+            }
+        }
+        // A validated mode has a finite mean and std >= 0, so the normal exists.
+        let draw = Normal::new(mode.mean, mode.std).map_or(mode.mean, |n| n.sample(rng));
+        draw.round().max(1.0)
+    }
 }
 
 /// Per-phase values, indexed by [`Phase::index`].
@@ -171,6 +194,20 @@ impl TaskSet {
     }
 
     /// Number of tasks with more than one allowed agent.
+    /// A duration table for [`Estimate::Seconds`](crate::scheduler::Estimate::Seconds): one
+    /// sample per task, option and phase (per agent independently, as in the paper).
+    pub fn sample_durations<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Vec<Vec<PerPhase<f64>>> {
+        self.tasks
+            .iter()
+            .map(|t| {
+                t.options
+                    .iter()
+                    .map(|o| [0, 1, 2].map(|k| o.duration[k].sample(rng)))
+                    .collect()
+            })
+            .collect()
+    }
+
     pub fn allocatable_count(&self) -> usize {
         self.tasks.iter().filter(|t| t.is_allocatable()).count()
     }
@@ -178,5 +215,49 @@ impl TaskSet {
     /// Number of `after` edges.
     pub fn edge_count(&self) -> usize {
         self.tasks.iter().map(|t| t.after.len()).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    #[test]
+    fn samples_follow_the_mixture_and_the_seed() {
+        let d = Duration {
+            modes: vec![
+                Mode {
+                    mean: 3.0,
+                    std: 0.6,
+                    weight: 0.8,
+                },
+                Mode {
+                    mean: 9.0,
+                    std: 5.4,
+                    weight: 0.2,
+                },
+            ],
+        };
+        let draw = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            (0..4000).map(|_| d.sample(&mut rng)).collect::<Vec<f64>>()
+        };
+        let a = draw(7);
+        assert_eq!(a, draw(7), "the same seed gives the same draws");
+        assert_ne!(a, draw(8));
+        assert!(a.iter().all(|s| *s >= 1.0 && s.fract() == 0.0));
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        // Mixture mean 4.2; rounding and the floor at 1 shift it a little.
+        assert!((mean - d.mean()).abs() < 0.3, "mean {mean}");
+        // About a fifth of the draws come from the long mode (they exceed 6 far more often).
+        let long = a.iter().filter(|s| **s >= 6.0).count() as f64 / a.len() as f64;
+        assert!((0.1..0.3).contains(&long), "long share {long}");
+        assert_eq!(
+            Duration::fixed(2.5).sample(&mut ChaCha8Rng::seed_from_u64(0)),
+            2.5
+        );
     }
 }
