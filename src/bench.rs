@@ -33,6 +33,8 @@ pub struct Row {
     pub invalid: usize,
     /// Largest time past the limit, in ms.
     pub overshoot_ms: f64,
+    /// Search nodes over the group: a noise-free measure of the work done.
+    pub nodes: u64,
 }
 
 /// The default groups: the eight paper cases (seed 0) and `count` random instances per size.
@@ -87,6 +89,7 @@ pub fn run_group(
     let (mut proven, mut close, mut invalid) = (0, 0, 0);
     let mut worst_gap: f64 = 0.0;
     let mut overshoot = f64::NEG_INFINITY;
+    let mut nodes = 0;
     for (i, set) in group.sets.iter().enumerate() {
         let mut params = params.clone();
         if planning == Planning::Sample {
@@ -100,6 +103,7 @@ pub fn run_group(
         };
         let sol = solver.solve(&problem, &settings);
         times.push(sol.solve_ms());
+        nodes += sol.stats.nodes;
         overshoot = overshoot.max(sol.solve_ms() - time_limit.as_secs_f64() * 1e3);
         if let Some(s) = &sol.schedule
             && validate(&problem, s).is_err()
@@ -129,17 +133,18 @@ pub fn run_group(
         worst_gap,
         invalid,
         overshoot_ms: overshoot.max(0.0),
+        nodes,
     })
 }
 
 /// A Markdown table, as the README shows it.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| instances | n | median ms | p90 ms | p99 ms | max ms | proven optimal | proven or ≤1 % gap | worst gap | past limit ms |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| instances | n | median ms | p90 ms | p99 ms | max ms | proven optimal | proven or ≤1 % gap | worst gap | past limit ms | nodes |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out += &format!(
-            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} % | {:.1} % | {:.2} % | {:.1} |\n",
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} % | {:.1} % | {:.2} % | {:.1} | {} |\n",
             r.name,
             r.instances,
             r.median_ms,
@@ -149,7 +154,8 @@ pub fn table(rows: &[Row]) -> String {
             100.0 * r.proven,
             100.0 * r.within_1pct,
             100.0 * r.worst_gap,
-            r.overshoot_ms
+            r.overshoot_ms,
+            r.nodes
         );
     }
     out

@@ -263,8 +263,8 @@ pub(super) struct SortedChoices {
     /// Per agent: (release, task) of tasks not under way, ascending.
     release: Vec<Vec<(i64, usize)>>,
     /// Per agent: (preparation, task), ascending and descending.
-    prep_ascending: Vec<Vec<(i64, usize)>>,
-    prep_descending: Vec<Vec<(i64, usize)>>,
+    pub(super) prep_ascending: Vec<Vec<(i64, usize)>>,
+    pub(super) prep_descending: Vec<Vec<(i64, usize)>>,
     /// (shortest completion, task), ascending.
     completion: Vec<(i64, usize)>,
 }

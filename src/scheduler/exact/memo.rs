@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
-use super::{MAX_AGENTS, MAX_RESOURCES, MEMO_CAPACITY, Node};
+use super::MEMO_CAPACITY;
 
 /// A multiplicative hasher for the u128 task sets.
 #[derive(Default)]
@@ -41,18 +41,15 @@ impl Memo {
 
     /// False when a stored partial schedule of the same tasks is at least as good everywhere;
     /// otherwise stores `node` (dropping the ones it dominates) and returns true.
-    pub(super) fn admit(&mut self, node: &Node, n_agents: usize, n_resources: usize) -> bool {
-        let mut key = [0i64; MAX_AGENTS + MAX_RESOURCES + 1];
-        let width = n_agents + n_resources + 1;
-        key[..n_agents].copy_from_slice(&node.agent_free[..n_agents]);
-        key[n_agents..n_agents + n_resources].copy_from_slice(&node.resource_free[..n_resources]);
-        key[width - 1] = node.penalty;
-        let key = &key[..width];
+    /// `key` is stored; `raised` is an equivalent key with the non-binding times raised, which
+    /// a stored key dominates more easily.
+    pub(super) fn admit(&mut self, placed: u128, key: &[i64], raised: &[i64]) -> bool {
+        let width = key.len();
         let full = self.stored >= MEMO_CAPACITY;
-        let entry = self.map.entry(node.placed).or_default();
+        let entry = self.map.entry(placed).or_default();
         if entry
             .chunks_exact(width)
-            .any(|old| old.iter().zip(key).all(|(o, k)| o <= k))
+            .any(|old| old.iter().zip(raised).all(|(o, k)| o <= k))
         {
             return false;
         }

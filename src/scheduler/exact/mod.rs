@@ -42,6 +42,8 @@ const MAX_AGENTS: usize = 8;
 const MAX_RESOURCES: usize = 8;
 /// Bit sets of tasks are u128.
 const MAX_TASKS: usize = 128;
+/// Values in a dominance key: agent and resource free times, and the penalty.
+const KEY_WIDTH: usize = MAX_AGENTS + MAX_RESOURCES + 1;
 /// Stored partial schedules; past this the table stops growing (the search stays exact).
 const MEMO_CAPACITY: usize = 3_000_000;
 const INF: i64 = i64::MAX / 4;
@@ -259,6 +261,8 @@ struct Search<'a> {
     sorted: SortedChoices,
     /// Open tasks under way (their preparation was observed).
     holders: u128,
+    /// The area is used by executions only.
+    resources_only_area: bool,
     /// Fixed times of the tasks whose execution was observed.
     fixed: Vec<Option<TaskTimes>>,
     root: Node,
@@ -484,6 +488,10 @@ impl<'a> Search<'a> {
             has_edges,
             sorted,
             holders,
+            resources_only_area: problem
+                .tasks
+                .iter()
+                .all(|t| (t.uses[0] | t.uses[2]) >> shape.area & 1 == 0),
             fixed,
             root,
             agent_holder,
@@ -674,7 +682,9 @@ impl<'a> Search<'a> {
                 subtree = subtree.min(lb);
                 continue;
             }
-            if self.dominance && !self.memo.admit(&kid, self.n_agents, self.n_resources) {
+            let width = self.n_agents + self.n_resources + 1;
+            let (key, raised) = self.dominance_keys(&kid);
+            if self.dominance && !self.memo.admit(kid.placed, &key[..width], &raised[..width]) {
                 continue;
             }
             self.path.push((k, ci, x));
@@ -684,6 +694,46 @@ impl<'a> Search<'a> {
         }
         self.kids[depth] = kids;
         subtree
+    }
+
+    /// What decides a partial schedule's future: agent free times, resource free times and
+    /// penalty; and the same with the free times that cannot bind raised to the latest value
+    /// they are equivalent to, so that more partial schedules are found dominated.
+    fn dominance_keys(&self, node: &Node) -> ([i64; KEY_WIDTH], [i64; KEY_WIDTH]) {
+        let m = self.n_agents;
+        let r = self.n_resources;
+        let mut key = [0i64; KEY_WIDTH];
+        key[..m].copy_from_slice(&node.agent_free[..m]);
+        key[m..m + r].copy_from_slice(&node.resource_free[..r]);
+        key[m + r] = node.penalty;
+        let plain = key;
+        let unplaced = self.all_placed() & !node.placed;
+        if self.holders & unplaced == 0 && unplaced != 0 {
+            let area = self.shape.area;
+            // Every later execution starts after its agent's free time plus a preparation:
+            // an earlier area free time is the same as that bound.
+            let mut earliest = INF;
+            for a in 0..m {
+                if let Some(p) =
+                    lower_bounds::first_unplaced(&self.sorted.prep_ascending[a], unplaced)
+                {
+                    earliest = earliest.min(node.agent_free[a] + p);
+                }
+            }
+            if earliest < INF && self.resources_only_area {
+                key[m + area] = key[m + area].max(earliest);
+            }
+            // An agent that gets another task starts it no earlier than the area allows.
+            for a in 0..m {
+                if node.fixed_load[a] > 0
+                    && let Some(p) =
+                        lower_bounds::first_unplaced(&self.sorted.prep_descending[a], unplaced)
+                {
+                    key[a] = key[a].max(node.resource_free[area] - p);
+                }
+            }
+        }
+        (plain, key)
     }
 
     fn finish(&self) -> (i64, Schedule) {
