@@ -85,7 +85,7 @@ fn one_agent_serializes_two_tasks() {
         task("a", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
         task("b", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
     ]);
-    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).expect("valid problem"));
     assert_eq!(sol.makespan(), Some(8));
     assert_eq!(sol.objective, Some(8 * OBJECTIVE_SCALE));
 }
@@ -107,7 +107,7 @@ fn shared_area_interleaves_two_agents() {
             vec![AREA],
         ),
     ]);
-    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).expect("valid problem"));
     assert_eq!(sol.makespan(), Some(9));
 }
 
@@ -118,9 +118,9 @@ fn precedence_waits_for_execution_end() {
         task("a", vec![opt(ROBOT, [1.0, 2.0, 1.0], 0.0)], vec![], vec![]),
         task("b", vec![opt(HUMAN, [1.0, 2.0, 1.0], 0.0)], vec![0], vec![]),
     ]);
-    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).expect("valid problem"));
     assert_eq!(sol.makespan(), Some(6));
-    let s = sol.schedule.clone().unwrap();
+    let s = sol.schedule.clone().expect("a schedule");
     assert!(s.tasks[1].execution_start >= s.tasks[0].completion_start);
 }
 
@@ -135,9 +135,9 @@ fn allocatable_task_goes_to_faster_agent() {
         vec![],
         vec![],
     )]);
-    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).expect("valid problem"));
     assert_eq!(sol.makespan(), Some(4));
-    assert_eq!(sol.schedule.unwrap().tasks[0].agent, HUMAN);
+    assert_eq!(sol.schedule.expect("a schedule").tasks[0].agent, HUMAN);
 }
 
 #[test]
@@ -152,12 +152,15 @@ fn rejection_penalty_moves_task_to_reliable_agent() {
         vec![],
         vec![],
     )]);
-    let sol = optimal(&Problem::new(&ts, &params(1.0)).unwrap());
-    assert_eq!(sol.schedule.as_ref().unwrap().tasks[0].agent, ROBOT);
+    let sol = optimal(&Problem::new(&ts, &params(1.0)).expect("valid problem"));
+    assert_eq!(
+        sol.schedule.as_ref().expect("a schedule").tasks[0].agent,
+        ROBOT
+    );
     assert_eq!(sol.objective, Some(5 * OBJECTIVE_SCALE));
     // With no weight on rejection the human's speed wins.
-    let sol = optimal(&Problem::new(&ts, &params(0.0)).unwrap());
-    assert_eq!(sol.schedule.unwrap().tasks[0].agent, HUMAN);
+    let sol = optimal(&Problem::new(&ts, &params(0.0)).expect("valid problem"));
+    assert_eq!(sol.schedule.expect("a schedule").tasks[0].agent, HUMAN);
 }
 
 fn observed(agent: usize, start: i64, times: [Option<i64>; 3]) -> Observed {
@@ -200,9 +203,9 @@ fn frozen_past_is_respected() {
             (2, observed(ROBOT, 5, [None, None, None])),
         ]),
     };
-    let problem = Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap();
+    let problem = Problem::with_frozen(&ts, &params(0.0), &frozen).expect("valid problem");
     let sol = optimal(&problem);
-    let s = sol.schedule.clone().unwrap();
+    let s = sol.schedule.clone().expect("a schedule");
     // The area is held by "executing" until 12; "preparing" keeps its start and waits.
     assert_eq!(s.tasks[1].completion_start, 12);
     assert_eq!((s.tasks[2].start, s.tasks[2].execution_start), (5, 12));
@@ -230,8 +233,8 @@ fn execution_under_way_stretches_to_now() {
         now: 5,
         observed: BTreeMap::from([(0, observed(ROBOT, 0, [Some(1), None, None]))]),
     };
-    let sol = optimal(&Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap());
-    let s = sol.schedule.clone().unwrap();
+    let sol = optimal(&Problem::with_frozen(&ts, &params(0.0), &frozen).expect("valid problem"));
+    let s = sol.schedule.clone().expect("a schedule");
     assert_eq!((s.tasks[0].completion_start, s.tasks[0].end), (5, 6));
     assert_eq!(s.tasks[1].start, 6);
     assert_eq!(sol.makespan(), Some(9));
@@ -249,7 +252,7 @@ fn preparing_task_blocked_by_unstarted_predecessor_is_infeasible() {
         observed: BTreeMap::from([(1, observed(ROBOT, 0, [None, None, None]))]),
     };
     let sol = solve(
-        &Problem::with_frozen(&ts, &params(0.0), &frozen).unwrap(),
+        &Problem::with_frozen(&ts, &params(0.0), &frozen).expect("valid problem"),
         Duration::from_secs(10),
     );
     assert_eq!(sol.status, Status::Infeasible);
@@ -259,7 +262,7 @@ fn preparing_task_blocked_by_unstarted_predecessor_is_infeasible() {
 #[test]
 fn optimal_incumbent_is_proven() {
     let ts = random_set(8, 3);
-    let problem = Problem::new(&ts, &params(1.0)).unwrap();
+    let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
     let first = optimal(&problem);
     let settings = SolveSettings {
         time_limit: Duration::from_secs(10),
@@ -277,7 +280,7 @@ fn small_random_instances_are_solved_to_optimality() {
     for seed in 0..6 {
         let ts = random_set(7, seed);
         for lambda in [0.0, 1.0] {
-            let problem = Problem::new(&ts, &params(lambda)).unwrap();
+            let problem = Problem::new(&ts, &params(lambda)).expect("valid problem");
             let sol = optimal(&problem);
             assert!(sol.stats.solutions >= 1);
         }
@@ -287,7 +290,7 @@ fn small_random_instances_are_solved_to_optimality() {
 #[test]
 fn time_limit_is_respected() {
     let ts = random_set(30, 11);
-    let problem = Problem::new(&ts, &params(1.0)).unwrap();
+    let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
     let limit = Duration::from_millis(20);
     let t0 = Instant::now();
     let sol = solve(&problem, limit);
@@ -382,7 +385,7 @@ fn optimum_matches_brute_force_on_tiny_instances() {
     for seed in 0..12 {
         let ts = random_set(3, 100 + seed);
         for lambda in [0.0, 2.0] {
-            let problem = Problem::new(&ts, &params(lambda)).unwrap();
+            let problem = Problem::new(&ts, &params(lambda)).expect("valid problem");
             let sol = optimal(&problem);
             assert_eq!(
                 sol.objective,
@@ -398,9 +401,9 @@ fn optimum_matches_brute_force_on_tiny_instances() {
 fn replanning_an_observed_optimal_plan_keeps_its_objective() {
     for seed in 0..8 {
         let ts = random_set(8, 200 + seed);
-        let offline = Problem::new(&ts, &params(1.0)).unwrap();
+        let offline = Problem::new(&ts, &params(1.0)).expect("valid problem");
         let first = optimal(&offline);
-        let plan = first.schedule.clone().unwrap();
+        let plan = first.schedule.clone().expect("a schedule");
         for now in [
             plan.makespan() / 3,
             plan.makespan() / 2,
@@ -420,7 +423,7 @@ fn replanning_an_observed_optimal_plan_keeps_its_objective() {
                 })
                 .collect();
             let frozen = Frozen { now, observed };
-            let online = Problem::with_frozen(&ts, &params(1.0), &frozen).unwrap();
+            let online = Problem::with_frozen(&ts, &params(1.0), &frozen).expect("valid problem");
             assert!(validate(&online, &plan).is_ok(), "seed {seed} now {now}");
             let again = optimal(&online);
             assert_eq!(again.objective, first.objective, "seed {seed} now {now}");
