@@ -146,9 +146,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                     seed,
                 },
         } => {
-            let solver = scheduler::solver_by_name(&solver).ok_or_else(|| {
-                CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)"))
-            })?;
+            let solver = solver_arg(&solver)?;
             let params = PlanParams {
                 lambda: check_lambda(lambda)?,
                 ..PlanParams::default()
@@ -263,9 +261,7 @@ fn schedule(
     json: bool,
 ) -> Result<(), CliError> {
     let set = task::load(file)?;
-    let solver = scheduler::solver_by_name(solver).ok_or_else(|| {
-        CliError::bad_input(format!("unknown solver {solver:?} (auto, exact, cp)"))
-    })?;
+    let solver = solver_arg(solver)?;
     if !(tick.is_finite() && tick > 0.0) {
         return Err(CliError::bad_input(format!(
             "--tick must be a positive number of seconds, got {tick}"
@@ -382,6 +378,11 @@ fn shipped_task_files() -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
+}
+
+fn solver_arg(name: &str) -> Result<Box<dyn scheduler::Solver>, CliError> {
+    scheduler::solver_by_name(name)
+        .ok_or_else(|| CliError::bad_input(format!("unknown solver {name:?} (auto, exact, cp)")))
 }
 
 fn check_lambda(lambda: f64) -> Result<f64, CliError> {

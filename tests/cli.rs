@@ -198,3 +198,25 @@ fn bad_arguments_exit_2_with_a_reason() {
         assert!(err.contains(phrase), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn an_empty_job_schedules_to_nothing() {
+    let dir = std::env::temp_dir().join(format!("tandem-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("empty.toml");
+    std::fs::write(
+        &file,
+        "version = 1\nname = \"empty\"\nagents = [\"robot\"]\n",
+    )
+    .expect("write");
+    let out = tandem(&["schedule", file.to_str().expect("utf-8 path"), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(json["status"], "optimal");
+    assert_eq!(json["makespan"], 0);
+    assert_eq!(json["tasks"].as_array().map(Vec::len), Some(0));
+}

@@ -155,24 +155,22 @@ impl Shape {
         {
             return None;
         }
-        let open: Vec<_> = problem
-            .tasks
-            .iter()
-            .filter(|t| !t.execution_observed())
-            .collect();
-        let mut common = u64::MAX >> (64 - problem.resources.len().max(1));
-        if problem.resources.is_empty() {
-            common = 0;
-        }
-        for t in &open {
+        // The area: a resource every undecided execution occupies (any index will do when
+        // nothing is undecided).
+        let mut common = u64::MAX;
+        for t in problem.tasks.iter().filter(|t| !t.execution_observed()) {
             common &= t.uses[1];
             if t.agents.iter().any(|ta| ta.dur[1] < 1) {
                 return None;
             }
         }
-        if common == 0 && !open.is_empty() {
+        let area = if common == u64::MAX {
+            0
+        } else if common == 0 {
             return None;
-        }
+        } else {
+            common.trailing_zeros() as usize
+        };
         // A resource used both by a completion and by a preparation would leave that pair's
         // order open.
         let prep = problem.tasks.iter().fold(0, |m, t| m | t.uses[0]);
@@ -180,9 +178,7 @@ impl Shape {
         if prep & comp != 0 {
             return None;
         }
-        Some(Shape {
-            area: common.trailing_zeros().min(63) as usize,
-        })
+        Some(Shape { area })
     }
 }
 
