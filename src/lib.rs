@@ -47,4 +47,5 @@ pub mod bench;
 pub mod cli;
 pub mod gantt;
 pub mod scheduler;
+pub mod study;
 pub mod task;
