@@ -99,7 +99,7 @@ pub fn run_group(
         let problem = Problem::new(set, &params).map_err(|e| format!("{}: {e}", set.name))?;
         let settings = SolveSettings {
             time_limit,
-            incumbent: None,
+            ..Default::default()
         };
         let sol = solver.solve(&problem, &settings);
         times.push(sol.solve_ms());

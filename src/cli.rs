@@ -8,6 +8,8 @@ use clap::{Parser, Subcommand};
 use crate::scheduler::{self, PlanParams};
 use crate::{bench, gantt, task};
 
+mod simulate;
+
 /// Exit code for unusable input (bad task file, bad arguments).
 pub const EXIT_BAD_INPUT: u8 = 2;
 
@@ -57,6 +59,36 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run one episode of the paper's probabilistic simulation: the event log and a Gantt
+    /// chart of the first plan against what happened.
+    Simulate {
+        file: PathBuf,
+        /// cobos, cobos-paper, ra, md or da (cobos takes settings: cobos:estimate=q60,lambda=0).
+        #[arg(long, default_value = "cobos")]
+        method: String,
+        /// Seed of the true durations and of the human's answers.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Seed of the planner's duration samples and the random baseline (default: --seed;
+        /// equal seeds mean that a sampling planner sees the true durations, as in the paper).
+        #[arg(long)]
+        schedule_seed: Option<u64>,
+        /// Seed of the answers (default: --seed).
+        #[arg(long)]
+        answer_seed: Option<u64>,
+        /// Perfect knowledge of the answers: tasks the human would reject are robot-only.
+        #[arg(long)]
+        det_job: bool,
+        /// How the shared area is granted: reservation (the paper's code) or first-ready.
+        #[arg(long, value_enum, default_value = "reservation")]
+        area: AreaArg,
+        /// Human answer delay: paper (accept at once, a rejection costs one tick) or
+        /// uniform (a whole number of seconds in [1, 10)).
+        #[arg(long, value_enum, default_value = "paper")]
+        response: ResponseArg,
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -88,6 +120,32 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum AreaArg {
+    Reservation,
+    FirstReady,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum ResponseArg {
+    Paper,
+    Uniform,
+}
+
+fn world_config(area: AreaArg, response: ResponseArg) -> crate::sim::WorldConfig {
+    crate::sim::WorldConfig {
+        area: match area {
+            AreaArg::Reservation => crate::sim::AreaRule::Reservation,
+            AreaArg::FirstReady => crate::sim::AreaRule::FirstReady,
+        },
+        response: match response {
+            ResponseArg::Paper => crate::sim::Response::Paper,
+            ResponseArg::Uniform => crate::sim::Response::Uniform { min: 1, max: 10 },
+        },
+        ..Default::default()
+    }
 }
 
 /// An error for the user, with the exit code it maps to.
@@ -133,6 +191,34 @@ pub fn run() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), CliError> {
     match command {
         Command::Check { files } => check(&files),
+        Command::Simulate {
+            file,
+            method,
+            seed,
+            schedule_seed,
+            answer_seed,
+            det_job,
+            area,
+            response,
+            json,
+        } => {
+            let mut world = world_config(area, response);
+            // The paper's cases serve the human first; other files keep their agent order.
+            world.priority = crate::sim::methods::human_first(&task::load(&file)?);
+            simulate::run(simulate::Options {
+                file: &file,
+                method: &method,
+                seeds: crate::sim::Seeds {
+                    dist: 0,
+                    schedule: schedule_seed.unwrap_or(seed),
+                    sim: seed,
+                    answer: answer_seed.unwrap_or(seed),
+                },
+                det_job,
+                world,
+                json,
+            })
+        }
         Command::Bench {
             what:
                 BenchCommand::Solver {
@@ -277,6 +363,7 @@ fn schedule(
     let settings = scheduler::SolveSettings {
         time_limit: time_limit_arg(time_limit)?,
         incumbent: None,
+        ..Default::default()
     };
     let solution = solver.solve(&problem, &settings);
     if let Some(s) = &solution.schedule

@@ -45,7 +45,9 @@
 
 pub mod bench;
 pub mod cli;
+pub mod executive;
 pub mod gantt;
 pub mod scheduler;
+pub mod sim;
 pub mod study;
 pub mod task;

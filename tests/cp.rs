@@ -57,6 +57,7 @@ fn solve(problem: &Problem, limit: Duration) -> Solution {
     let settings = SolveSettings {
         time_limit: limit,
         incumbent: None,
+        ..Default::default()
     };
     let sol = CpSolver.solve(problem, &settings);
     check(problem, &sol);
@@ -267,6 +268,7 @@ fn optimal_incumbent_is_proven() {
     let settings = SolveSettings {
         time_limit: Duration::from_secs(10),
         incumbent: first.schedule.clone(),
+        ..Default::default()
     };
     let again = CpSolver.solve(&problem, &settings);
     check(&problem, &again);

@@ -22,6 +22,7 @@ fn settings(ms: u64) -> SolveSettings {
     SolveSettings {
         time_limit: Duration::from_millis(ms),
         incumbent: None,
+        ..Default::default()
     }
 }
 
@@ -184,6 +185,7 @@ fn a_valid_incumbent_warm_starts_and_an_invalid_one_is_ignored() {
         &SolveSettings {
             time_limit: Duration::from_secs(5),
             incumbent: cold.schedule.clone(),
+            ..Default::default()
         },
     );
     assert_eq!(warm.status, Status::Optimal);
@@ -199,6 +201,7 @@ fn a_valid_incumbent_warm_starts_and_an_invalid_one_is_ignored() {
         &SolveSettings {
             time_limit: Duration::from_secs(5),
             incumbent: Some(broken),
+            ..Default::default()
         },
     );
     assert_eq!(ignored.objective, cold.objective);

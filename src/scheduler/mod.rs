@@ -9,6 +9,7 @@ pub mod brute;
 pub mod cp;
 pub mod exact;
 pub mod problem;
+pub mod repair;
 pub mod schedule;
 pub mod validate;
 
@@ -34,6 +35,10 @@ pub struct SolveSettings {
     /// A schedule to start from, such as the previous plan during online re-planning. It is used
     /// only if it is valid for the problem.
     pub incumbent: Option<Schedule>,
+    /// A deterministic work budget: the dedicated search stops after this many nodes. A study
+    /// that must reproduce bit for bit sets it well inside `time_limit`, so that the machine's
+    /// speed never changes a result. Solvers without a node count ignore it.
+    pub node_limit: Option<u64>,
 }
 
 impl Default for SolveSettings {
@@ -41,6 +46,7 @@ impl Default for SolveSettings {
         SolveSettings {
             time_limit: Duration::from_secs(1),
             incumbent: None,
+            node_limit: None,
         }
     }
 }

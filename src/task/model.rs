@@ -102,8 +102,66 @@ impl Duration {
     }
 }
 
+/// The standard normal distribution function (Abramowitz and Stegun 7.1.26, |error| < 1.5e-7).
+fn normal_cdf(z: f64) -> f64 {
+    let x = z.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * x);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-x * x).exp();
+    if z >= 0.0 {
+        0.5 * (1.0 + erf)
+    } else {
+        0.5 * (1.0 - erf)
+    }
+}
+
+impl Duration {
+    /// The mixture's `q`-quantile in seconds (bisection on its distribution function).
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.is_fixed() {
+            return self.modes[0].mean;
+        }
+        let cdf = |x: f64| -> f64 {
+            self.modes
+                .iter()
+                .map(|m| {
+                    let step = if x >= m.mean { 1.0 } else { 0.0 };
+                    m.weight
+                        * if m.std > 0.0 {
+                            normal_cdf((x - m.mean) / m.std)
+                        } else {
+                            step
+                        }
+                })
+                .sum()
+        };
+        let spread = self
+            .modes
+            .iter()
+            .map(|m| m.mean.abs() + 8.0 * m.std)
+            .fold(1.0, f64::max);
+        let (mut lo, mut hi) = (-spread, spread);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(mid) < q {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi.max(0.0)
+    }
+}
+
 /// Per-phase values, indexed by [`Phase::index`].
 pub type PerPhase<T> = [T; 3];
+
+/// Seconds per task, per agent (in [`TaskSet::agents`] order) and per phase: a duration
+/// sample, the means, or what was observed.
+pub type AgentDurations = Vec<Vec<PerPhase<f64>>>;
 
 /// One agent that may do a task, with its durations and its rejection probability.
 #[derive(Clone, Debug, PartialEq)]
@@ -193,7 +251,6 @@ impl TaskSet {
         self.resources.iter().position(|r| r == name)
     }
 
-    /// Number of tasks with more than one allowed agent.
     /// A duration table for [`Estimate::Seconds`](crate::scheduler::Estimate::Seconds): one
     /// sample per task, option and phase (per agent independently, as in the paper).
     pub fn sample_durations<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Vec<Vec<PerPhase<f64>>> {
@@ -208,6 +265,7 @@ impl TaskSet {
             .collect()
     }
 
+    /// Number of tasks with more than one allowed agent.
     pub fn allocatable_count(&self) -> usize {
         self.tasks.iter().filter(|t| t.is_allocatable()).count()
     }

@@ -78,7 +78,7 @@ impl Solver for ExactSearch {
             return super::cp::CpSolver.solve(problem, settings);
         };
         let mut search = match Search::new(problem, shape, deadline, self.dominance) {
-            Ok(s) => s,
+            Ok(s) => s.with_node_limit(settings.node_limit),
             Err(Infeasible) => {
                 return Solution {
                     status: Status::Infeasible,
@@ -286,6 +286,7 @@ struct Search<'a> {
     /// Child buffers per depth.
     kids: Vec<Vec<Kid>>,
     deadline: Instant,
+    node_limit: u64,
     timed_out: bool,
     nodes: u64,
     solutions: u64,
@@ -505,11 +506,17 @@ impl<'a> Search<'a> {
             flexible_mask,
             kids: vec![Vec::new(); problem.tasks.len() + 1],
             deadline,
+            node_limit: u64::MAX,
             timed_out: false,
             nodes: 0,
             solutions: 0,
             dominance,
         })
+    }
+
+    fn with_node_limit(mut self, limit: Option<u64>) -> Self {
+        self.node_limit = limit.unwrap_or(u64::MAX);
+        self
     }
 
     fn all_placed(&self) -> u128 {
@@ -621,7 +628,9 @@ impl<'a> Search<'a> {
     /// Explores `node`; returns a lower bound on its subtree (exact when fully explored).
     fn dfs(&mut self, node: &Node, bound: i64) -> i64 {
         self.nodes += 1;
-        if self.nodes & 255 == 0 && Instant::now() >= self.deadline {
+        if self.nodes >= self.node_limit
+            || (self.nodes & 255 == 0 && Instant::now() >= self.deadline)
+        {
             self.timed_out = true;
         }
         if node.placed == self.all_placed() {

@@ -1,0 +1,191 @@
+//! `tandem simulate`: one episode of the abstract simulation, as a log and a Gantt chart.
+
+use std::path::Path;
+
+use serde_json::{Value, json};
+
+use crate::executive::{Describe, Entry, Event, Logged};
+use crate::gantt;
+use crate::scheduler::{Schedule, TaskTimes};
+use crate::sim::{self, Episode, Scenario, Seeds, WorldConfig, methods};
+use crate::task::{self, TaskSet};
+
+use super::CliError;
+
+pub struct Options<'a> {
+    pub file: &'a Path,
+    pub method: &'a str,
+    pub seeds: Seeds,
+    pub det_job: bool,
+    pub world: WorldConfig,
+    pub json: bool,
+}
+
+pub fn run(opts: Options) -> Result<(), CliError> {
+    let set = task::load(opts.file)?;
+    let scenario = Scenario::draw(&set, 0, opts.seeds, opts.det_job, opts.world.response);
+    let policy = methods::build(opts.method, &scenario, methods::Budget::default())
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    let episode = sim::run(&scenario, policy, &opts.world).map_err(|e| CliError {
+        code: 1,
+        message: format!("{}: {e}", opts.file.display()),
+    })?;
+    if opts.json {
+        println!("{:#}", to_json(&scenario, &episode, opts.method));
+    } else {
+        print!("{}", text(&scenario, &episode, opts.method));
+    }
+    Ok(())
+}
+
+fn bounds(t: &TaskTimes) -> [i64; 4] {
+    [t.start, t.execution_start, t.completion_start, t.end]
+}
+
+/// The event log, a plan-against-actual chart and a summary.
+pub fn text(scenario: &Scenario, episode: &Episode, method: &str) -> String {
+    let job = &scenario.job;
+    let mut out = String::new();
+    out.push_str(&format!(
+        "{}: method {method}, seeds dist {} schedule {} sim {} answer {}, det_job {}\n\n",
+        job.name,
+        scenario.seeds.dist,
+        scenario.seeds.schedule,
+        scenario.seeds.sim,
+        scenario.seeds.answer,
+        scenario.det_job
+    ));
+    out.push_str("    time  event (<- in, -> out)\n");
+    for entry in episode.executive.log() {
+        out.push_str(&format!("{}\n", Describe(job, entry)));
+    }
+    out.push('\n');
+    out.push_str(&chart(job, episode.first_plan.as_ref(), &episode.actual));
+    let stats = episode.executive.policy().stats();
+    out.push_str(&format!("\nmakespan {:.0} s", episode.makespan));
+    if let Some(p) = stats.first_makespan {
+        out.push_str(&format!(" (first plan {p:.0} s)"));
+    }
+    out.push_str(&format!(
+        ", rejections {}, re-plans {}",
+        episode.executive.job().rejections(),
+        stats.solve_ms.len()
+    ));
+    if let Some(max) = stats.solve_ms.iter().copied().reduce(f64::max) {
+        out.push_str(&format!(", slowest solve {max:.2} ms"));
+    }
+    out.push('\n');
+    out
+}
+
+/// One lane per agent for the first plan and one for what happened.
+pub fn chart(job: &TaskSet, plan: Option<&Schedule>, actual: &[TaskTimes]) -> String {
+    let mut lanes = Vec::new();
+    let mut bars = Vec::new();
+    for (a, name) in job.agents.iter().enumerate() {
+        if let Some(plan) = plan {
+            let lane = lanes.len();
+            lanes.push(format!("{name} plan"));
+            bars.extend(
+                plan.tasks
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, t)| t.agent == a)
+                    .map(|(i, t)| gantt::Bar {
+                        lane,
+                        bounds: bounds(t),
+                        label: job.tasks[i].id.clone(),
+                    }),
+            );
+        }
+        let lane = lanes.len();
+        lanes.push(format!("{name} actual"));
+        bars.extend(
+            actual
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.agent == a)
+                .map(|(i, t)| gantt::Bar {
+                    lane,
+                    bounds: bounds(t),
+                    label: job.tasks[i].id.clone(),
+                }),
+        );
+    }
+    gantt::render(&lanes, &bars, 100)
+}
+
+fn entry_json(job: &TaskSet, logged: &Logged) -> Value {
+    let id = |t: usize| job.tasks[t].id.clone();
+    let who = |a: usize| job.agents[a].clone();
+    match logged.entry {
+        Entry::In(e) => match e {
+            Event::Accepted { task, agent } => {
+                json!({"time": logged.time, "event": "accepted", "task": id(task), "agent": who(agent)})
+            }
+            Event::Rejected { task, agent } => {
+                json!({"time": logged.time, "event": "rejected", "task": id(task), "agent": who(agent)})
+            }
+            Event::PhaseStarted { task, agent, phase } => json!({
+                "time": logged.time, "event": "phase_started", "task": id(task),
+                "agent": who(agent), "phase": phase.name()
+            }),
+            Event::Completed { task, agent } => {
+                json!({"time": logged.time, "event": "completed", "task": id(task), "agent": who(agent)})
+            }
+            Event::Undone { task } => {
+                json!({"time": logged.time, "event": "undone", "task": id(task)})
+            }
+        },
+        Entry::Out(c) => {
+            let kind = match c {
+                crate::executive::Command::Assign { .. } => "assign",
+                crate::executive::Command::Offer { .. } => "offer",
+                crate::executive::Command::Withdraw { .. } => "withdraw",
+            };
+            json!({"time": logged.time, "command": kind, "task": id(c.task()), "agent": who(c.agent())})
+        }
+    }
+}
+
+pub fn to_json(scenario: &Scenario, episode: &Episode, method: &str) -> Value {
+    let job = &scenario.job;
+    let stats = episode.executive.policy().stats();
+    let phases = |t: &TaskTimes| {
+        json!({
+            "agent": job.agents[t.agent],
+            "preparation": [t.start, t.execution_start],
+            "execution": [t.execution_start, t.completion_start],
+            "completion": [t.completion_start, t.end],
+        })
+    };
+    let tasks: Vec<Value> = episode
+        .actual
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            json!({
+                "id": job.tasks[i].id,
+                "actual": phases(t),
+                "planned": episode.first_plan.as_ref().map(|p| phases(&p.tasks[i])),
+            })
+        })
+        .collect();
+    json!({
+        "task_set": job.name,
+        "method": method,
+        "seeds": {
+            "dist": scenario.seeds.dist, "schedule": scenario.seeds.schedule,
+            "sim": scenario.seeds.sim, "answer": scenario.seeds.answer,
+        },
+        "det_job": scenario.det_job,
+        "makespan": episode.makespan,
+        "planned_makespan": stats.first_makespan,
+        "rejections": episode.executive.job().rejections(),
+        "replans": stats.solve_ms.len(),
+        "solve_ms_max": stats.solve_ms.iter().copied().reduce(f64::max),
+        "greedy_fallbacks": stats.greedy_fallbacks,
+        "tasks": tasks,
+        "log": episode.executive.log().iter().map(|l| entry_json(job, l)).collect::<Vec<_>>(),
+    })
+}

@@ -1,0 +1,316 @@
+//! CoBOS: dispatch from an exact schedule that is re-planned online (paper, section III).
+//!
+//! The plan is re-solved, warm-started from the last one, whenever it may have become wrong:
+//! there is no plan yet, an agent is idle while a task is available, a task was rejected or
+//! undone, an agent started a task the plan gave someone else, or (optionally) a phase ran past
+//! its planned end. Each solve has a latency budget; when it yields no schedule, the last plan
+//! is kept if it is still valid, and otherwise a greedy plan in the last plan's order is used.
+//! An idle agent takes the first available task of its own plan, early if it can.
+
+use std::time::Duration;
+
+use crate::scheduler::{
+    AutoSolver, Estimate, PlanParams, Problem, Schedule, SolveSettings, Solver, repair, validate,
+};
+use crate::task::{AgentIdx, TaskIdx, TaskSet};
+
+use super::{Decision, Event, JobState, PlanStats, Policy, Status};
+
+/// How an idle agent picks from its plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dispatch {
+    /// The first task of its own plan that is available, started as early as it can (the
+    /// paper's rule).
+    FirstAvailable,
+}
+
+#[derive(Clone, Debug)]
+pub struct CobosConfig {
+    /// The policy's name in logs and tables.
+    pub name: String,
+    /// Objective weight, tick and duration estimate of every solve.
+    pub params: PlanParams,
+    /// Wall-clock budget of one re-plan.
+    pub budget: Duration,
+    /// Deterministic work budget of one re-plan (search nodes), for reproducible studies.
+    pub node_limit: Option<u64>,
+    /// Re-plan when a phase runs past its planned end.
+    pub replan_on_overrun: bool,
+    pub dispatch: Dispatch,
+}
+
+impl Default for CobosConfig {
+    fn default() -> Self {
+        CobosConfig {
+            name: "cobos".into(),
+            params: PlanParams::default(),
+            budget: Duration::from_millis(100),
+            node_limit: None,
+            replan_on_overrun: true,
+            dispatch: Dispatch::FirstAvailable,
+        }
+    }
+}
+
+pub struct Cobos {
+    config: CobosConfig,
+    solver: Box<dyn Solver>,
+    schedule: Option<Schedule>,
+    /// (task, phase) overruns already re-planned for.
+    overruns_seen: Vec<(TaskIdx, usize)>,
+    stats: PlanStats,
+}
+
+impl Cobos {
+    pub fn new(config: CobosConfig) -> Self {
+        Cobos::with_solver(config, Box::new(AutoSolver))
+    }
+
+    /// With another solver, such as a deliberately slow one in tests.
+    pub fn with_solver(config: CobosConfig, solver: Box<dyn Solver>) -> Self {
+        Cobos {
+            config,
+            solver,
+            schedule: None,
+            overruns_seen: Vec::new(),
+            stats: PlanStats::default(),
+        }
+    }
+
+    pub fn config(&self) -> &CobosConfig {
+        &self.config
+    }
+
+    /// Why the plan must be re-solved now, if it must.
+    pub fn replan_reason(&self, job: &JobState, events: &[Event]) -> Option<&'static str> {
+        let Some(plan) = &self.schedule else {
+            return Some("no plan");
+        };
+        for e in events {
+            match *e {
+                Event::Rejected { .. } => return Some("rejection"),
+                Event::Undone { .. } => return Some("progress undone"),
+                Event::PhaseStarted { task, agent, .. } if plan.tasks[task].agent != agent => {
+                    return Some("plan obsolete");
+                }
+                _ => {}
+            }
+        }
+        if (0..job.set().agents.len())
+            .any(|a| job.is_idle(a) && job.available_for(a).next().is_some())
+        {
+            return Some("idle agent");
+        }
+        if self.config.replan_on_overrun && !self.new_overruns(job, plan).is_empty() {
+            return Some("overrun");
+        }
+        None
+    }
+
+    /// Running phases past their planned end that have not been re-planned for yet.
+    fn new_overruns(&self, job: &JobState, plan: &Schedule) -> Vec<(TaskIdx, usize)> {
+        let tick = self.config.params.tick;
+        job.tasks()
+            .iter()
+            .enumerate()
+            .filter_map(|(t, rec)| match rec.status {
+                Status::Running { phase, .. } => {
+                    let k = phase.index();
+                    let planned_end = plan.tasks[t].phase(k).1 as f64 * tick;
+                    (job.now() > planned_end + 1e-9 && !self.overruns_seen.contains(&(t, k)))
+                        .then_some((t, k))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// The planning estimate for `planning` (options may have been removed from `full`).
+    fn estimate_for(&self, full: &TaskSet, planning: &TaskSet) -> Estimate {
+        match &self.config.params.estimate {
+            Estimate::Mean => Estimate::Mean,
+            Estimate::Seconds(table) => Estimate::Seconds(
+                planning
+                    .tasks
+                    .iter()
+                    .enumerate()
+                    .map(|(t, task)| {
+                        task.options
+                            .iter()
+                            .map(|o| {
+                                let orig = full.tasks[t]
+                                    .options
+                                    .iter()
+                                    .position(|f| f.agent == o.agent)
+                                    .expect("planning options are a subset of the task's");
+                                table[t][orig]
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
+    /// The problem the next solve works on.
+    pub fn problem(&self, job: &JobState) -> Option<Problem> {
+        let mut planning = job.planning_set();
+        // A task promised to an agent stays with it.
+        for (t, rec) in job.tasks().iter().enumerate() {
+            if let Status::Offered { agent } | Status::Assigned { agent } = rec.status {
+                planning.tasks[t].options.retain(|o| o.agent == agent);
+            }
+        }
+        let params = PlanParams {
+            estimate: self.estimate_for(job.set(), &planning),
+            ..self.config.params.clone()
+        };
+        Problem::with_frozen(&planning, &params, &job.frozen(params.tick)).ok()
+    }
+
+    fn replan(&mut self, job: &JobState) {
+        let Some(problem) = self.problem(job) else {
+            self.stats.failed_solves += 1;
+            self.schedule = None;
+            return;
+        };
+        let warm = repair::serial(&problem, self.schedule.as_ref());
+        let settings = SolveSettings {
+            time_limit: self.config.budget,
+            incumbent: warm.clone(),
+            node_limit: self.config.node_limit,
+        };
+        let solution = self.solver.solve(&problem, &settings);
+        self.stats.solve_ms.push(solution.solve_ms());
+        // The solver stops at the budget with its best schedule, which is used; only a solve
+        // that yields none (or an invalid one, which would be a solver bug) falls back.
+        let solved = solution.schedule.filter(|s| validate(&problem, s).is_ok());
+        self.schedule = match solved {
+            Some(s) => Some(s),
+            None => {
+                self.stats.failed_solves += 1;
+                match self.schedule.take() {
+                    Some(last) if validate(&problem, &last).is_ok() => Some(last),
+                    _ => {
+                        self.stats.greedy_fallbacks += 1;
+                        warm
+                    }
+                }
+            }
+        };
+        if self.stats.first_makespan.is_none() {
+            self.stats.first_makespan = self
+                .schedule
+                .as_ref()
+                .map(|s| s.makespan() as f64 * self.config.params.tick);
+        }
+    }
+
+    /// The next task of `agent` in the plan that it can take now.
+    fn next_in_plan(&self, job: &JobState, agent: AgentIdx, taken: &[TaskIdx]) -> Option<TaskIdx> {
+        let plan = self.schedule.as_ref()?;
+        (0..plan.tasks.len())
+            .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
+            .filter(|&t| job.is_available(t) && job.may_do(t, agent))
+            .min_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
+    }
+
+    /// Without a plan: the shortest available task (the fallback of last resort).
+    fn greedy_pick(job: &JobState, agent: AgentIdx, taken: &[TaskIdx]) -> Option<TaskIdx> {
+        let set = job.set();
+        job.available_for(agent)
+            .filter(|t| !taken.contains(t))
+            .min_by(|&a, &b| {
+                let d = |t: TaskIdx| {
+                    set.tasks[t]
+                        .option_for(agent)
+                        .map_or(f64::INFINITY, |o| o.duration.iter().map(|d| d.mean()).sum())
+                };
+                d(a).total_cmp(&d(b)).then(a.cmp(&b))
+            })
+    }
+}
+
+impl Policy for Cobos {
+    fn name(&self) -> &str {
+        &self.config.name
+    }
+
+    fn decide(&mut self, job: &JobState, events: &[Event]) -> Decision {
+        if job.all_done() {
+            return Decision::default();
+        }
+        if self.replan_reason(job, events).is_some() {
+            if let Some(plan) = &self.schedule {
+                let seen = self.new_overruns(job, plan);
+                self.overruns_seen.extend(seen);
+            }
+            self.replan(job);
+        }
+        let mut commands = Vec::new();
+        let mut taken = Vec::new();
+        for &agent in job.priority() {
+            if !job.is_idle(agent) {
+                continue;
+            }
+            let pick = match self.schedule {
+                Some(_) => match self.config.dispatch {
+                    Dispatch::FirstAvailable => self.next_in_plan(job, agent, &taken),
+                },
+                None => Cobos::greedy_pick(job, agent, &taken),
+            };
+            if let Some(task) = pick {
+                taken.push(task);
+                commands.push(job.hand_over(task, agent));
+            }
+        }
+        // An agent left idle while a task it could do is available asks again next tick: the
+        // plan may give it that task once time has moved on (the paper re-solves every tick).
+        let tick = self.config.params.tick;
+        let waiting = job.priority().iter().any(|&a| {
+            job.is_idle(a)
+                && !commands.iter().any(|c| c.agent() == a)
+                && job.available_for(a).any(|t| !taken.contains(&t))
+        });
+        let poll = waiting.then_some(job.now() + tick);
+        let overrun = if self.config.replan_on_overrun {
+            self.next_overrun_check(job)
+        } else {
+            None
+        };
+        let wake_at = [poll, overrun].into_iter().flatten().min_by(f64::total_cmp);
+        Decision { commands, wake_at }
+    }
+
+    fn plan(&self) -> Option<&Schedule> {
+        self.schedule.as_ref()
+    }
+
+    fn tick(&self) -> f64 {
+        self.config.params.tick
+    }
+
+    fn stats(&self) -> PlanStats {
+        self.stats.clone()
+    }
+}
+
+impl Cobos {
+    /// The first moment a running phase would overrun the current plan.
+    fn next_overrun_check(&self, job: &JobState) -> Option<f64> {
+        let plan = self.schedule.as_ref()?;
+        let tick = self.config.params.tick;
+        job.tasks()
+            .iter()
+            .enumerate()
+            .filter_map(|(t, rec)| match rec.status {
+                Status::Running { phase, .. } => {
+                    let k = phase.index();
+                    let check = (plan.tasks[t].phase(k).1 + 1) as f64 * tick;
+                    (check > job.now() && !self.overruns_seen.contains(&(t, k))).then_some(check)
+                }
+                _ => None,
+            })
+            .min_by(f64::total_cmp)
+    }
+}

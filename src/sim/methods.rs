@@ -1,0 +1,205 @@
+//! The study's methods by name, and how each is set up for an episode.
+//!
+//! - `cobos-paper`: the paper's CoBOS as its code runs it: pure makespan, one duration sample
+//!   per task and agent drawn with the schedule seed, re-planned when an agent is idle or a
+//!   task is rejected.
+//! - `cobos`: our default (see [`improved`]).
+//! - `ra`, `md`, `da`: the baselines, ranking by the same planning samples as the paper's.
+//!
+//! A `cobos` name may carry settings after a colon, for experiments:
+//! `cobos:estimate=mean,lambda=0.5,overrun=false` (estimate `mean`, `sample` or `qNN`, a
+//! quantile in percent).
+
+use std::time::Duration;
+
+use crate::executive::baselines::TaskDurations;
+use crate::executive::{Cobos, CobosConfig, Da, Dispatch, Md, Policy, Ra};
+use crate::scheduler::{Estimate, PlanParams};
+use crate::task::{AgentDurations, TaskSet};
+
+use super::draws::{self, per_option};
+use super::episode::Scenario;
+
+/// The paper's five methods, in the study's default order.
+pub const DEFAULT_METHODS: [&str; 5] = ["cobos", "cobos-paper", "ra", "md", "da"];
+
+/// How the planner estimates durations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlanEstimate {
+    Mean,
+    /// One draw per task and agent with the schedule seed (the paper).
+    Sample,
+    /// This quantile of each phase's mixture.
+    Quantile(f64),
+}
+
+/// A parsed method name.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Method {
+    Cobos {
+        estimate: PlanEstimate,
+        lambda: f64,
+        overrun: bool,
+    },
+    Ra,
+    Md,
+    Da,
+}
+
+/// Our `cobos` defaults, chosen by the numbers in the README's study section.
+pub fn improved() -> Method {
+    Method::Cobos {
+        estimate: PlanEstimate::Mean,
+        lambda: 1.0,
+        overrun: true,
+    }
+}
+
+/// The paper-faithful CoBOS.
+pub fn paper() -> Method {
+    Method::Cobos {
+        estimate: PlanEstimate::Sample,
+        lambda: 0.0,
+        overrun: false,
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "unknown method \"{0}\": expected cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN,lambda=X,overrun=true|false)"
+)]
+pub struct UnknownMethod(pub String);
+
+impl Method {
+    pub fn parse(name: &str) -> Result<Method, UnknownMethod> {
+        let bad = || UnknownMethod(name.to_string());
+        let (base, settings) = name.split_once(':').unwrap_or((name, ""));
+        let mut method = match base {
+            "cobos" => improved(),
+            "cobos-paper" => paper(),
+            "ra" => Method::Ra,
+            "md" => Method::Md,
+            "da" => Method::Da,
+            _ => return Err(bad()),
+        };
+        for setting in settings.split(',').filter(|s| !s.is_empty()) {
+            let Method::Cobos {
+                estimate,
+                lambda,
+                overrun,
+            } = &mut method
+            else {
+                return Err(bad());
+            };
+            let (key, value) = setting.split_once('=').ok_or_else(bad)?;
+            match key {
+                "estimate" => {
+                    *estimate = match value {
+                        "mean" => PlanEstimate::Mean,
+                        "sample" => PlanEstimate::Sample,
+                        q if q.starts_with('q') => {
+                            let p: f64 = q[1..].parse().map_err(|_| bad())?;
+                            if !(0.0 < p && p < 100.0) {
+                                return Err(bad());
+                            }
+                            PlanEstimate::Quantile(p / 100.0)
+                        }
+                        _ => return Err(bad()),
+                    }
+                }
+                "lambda" => {
+                    *lambda = value.parse().map_err(|_| bad())?;
+                    if !(lambda.is_finite() && *lambda >= 0.0) {
+                        return Err(bad());
+                    }
+                }
+                "overrun" => *overrun = value.parse().map_err(|_| bad())?,
+                _ => return Err(bad()),
+            }
+        }
+        Ok(method)
+    }
+}
+
+/// Solver budgets of the online planner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Budget {
+    pub time: Duration,
+    /// Search nodes per re-plan; keeps results independent of the machine's speed.
+    pub nodes: Option<u64>,
+}
+
+impl Default for Budget {
+    fn default() -> Self {
+        Budget {
+            time: Duration::from_millis(100),
+            nodes: Some(60_000),
+        }
+    }
+}
+
+/// Each phase's quantile `q`, per task and agent.
+pub fn quantiles(set: &TaskSet, q: f64) -> AgentDurations {
+    set.tasks
+        .iter()
+        .map(|t| {
+            (0..set.agents.len())
+                .map(|a| {
+                    let o = t.option_for(a).unwrap_or(&t.options[0]);
+                    [0, 1, 2].map(|k| o.duration[k].quantile(q))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The policy `name` for `scenario`.
+pub fn build(
+    name: &str,
+    scenario: &Scenario,
+    budget: Budget,
+) -> Result<Box<dyn Policy>, UnknownMethod> {
+    let job = &scenario.job;
+    Ok(match Method::parse(name)? {
+        Method::Cobos {
+            estimate,
+            lambda,
+            overrun,
+        } => {
+            let estimate = match estimate {
+                PlanEstimate::Mean => Estimate::Mean,
+                PlanEstimate::Sample => {
+                    Estimate::Seconds(per_option(job, &scenario.planning_samples()))
+                }
+                PlanEstimate::Quantile(q) => Estimate::Seconds(per_option(job, &quantiles(job, q))),
+            };
+            Box::new(Cobos::new(CobosConfig {
+                name: name.to_string(),
+                params: PlanParams {
+                    lambda,
+                    tick: 1.0,
+                    estimate,
+                },
+                budget: budget.time,
+                node_limit: budget.nodes,
+                replan_on_overrun: overrun,
+                dispatch: Dispatch::FirstAvailable,
+            }))
+        }
+        Method::Ra => Box::new(Ra::new(draws::stream(
+            draws::CHOICES,
+            scenario.tag,
+            scenario.seeds.schedule,
+        ))),
+        Method::Md => Box::new(Md::new(TaskDurations(scenario.planning_samples()))),
+        Method::Da => Box::new(Da::new(TaskDurations(scenario.planning_samples()))),
+    })
+}
+
+/// Agents named `human` first, as the paper's code serves them; `None` when there is none.
+pub fn human_first(set: &TaskSet) -> Option<Vec<usize>> {
+    let human = set.agent_index("human")?;
+    let mut order = vec![human];
+    order.extend((0..set.agents.len()).filter(|&a| a != human));
+    Some(order)
+}

@@ -1,0 +1,651 @@
+//! The executive under scripted event sequences, and each baseline's choice rule on
+//! hand-built situations.
+
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tandem::executive::baselines::TaskDurations;
+use tandem::executive::{
+    Cobos, CobosConfig, Command, Da, Event, ExecError, Executive, JobState, Md, Policy, Ra, Timed,
+};
+use tandem::scheduler::{AutoSolver, Problem, SearchStats, Solution, SolveSettings, Solver};
+use tandem::task::{Phase, TaskSet, parse};
+
+const ROBOT: usize = 0;
+const HUMAN: usize = 1;
+
+/// One allowed agent: (name, preparation, execution, completion, rejection probability).
+type Opt<'a> = (&'a str, f64, f64, f64, f64);
+
+/// Tasks given as (id, options, after).
+fn job(tasks: &[(&str, &[Opt], &[&str])]) -> TaskSet {
+    let mut text = String::from(
+        "version = 1\nname = \"scripted\"\nagents = [\"robot\", \"human\"]\nresources = [\"area\"]\n\
+         [defaults]\nresources = { execution = [\"area\"] }\n",
+    );
+    for (id, options, after) in tasks {
+        let agents: Vec<String> = options.iter().map(|o| format!("\"{}\"", o.0)).collect();
+        let after: Vec<String> = after.iter().map(|a| format!("\"{a}\"")).collect();
+        text.push_str(&format!(
+            "[[task]]\nid = \"{id}\"\nagents = [{}]\nafter = [{}]\n",
+            agents.join(", "),
+            after.join(", ")
+        ));
+        let rejects: Vec<String> = options
+            .iter()
+            .filter(|o| o.4 > 0.0)
+            .map(|o| format!("{} = {}", o.0, o.4))
+            .collect();
+        if !rejects.is_empty() {
+            text.push_str(&format!("reject = {{ {} }}\n", rejects.join(", ")));
+        }
+        for (agent, p, e, c, _) in options.iter() {
+            text.push_str(&format!(
+                "[task.duration.{agent}]\npreparation = {p}\nexecution = {e}\ncompletion = {c}\n"
+            ));
+        }
+    }
+    parse(&text, "scripted.toml").expect("the scripted job parses")
+}
+
+fn at(time: f64, event: Event) -> Timed {
+    Timed { time, event }
+}
+
+fn cobos() -> Box<Cobos> {
+    Box::new(Cobos::new(CobosConfig {
+        params: tandem::scheduler::PlanParams {
+            lambda: 0.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    }))
+}
+
+fn replans(exec: &Executive) -> usize {
+    exec.policy().stats().solve_ms.len()
+}
+
+/// Two tasks: `a` only the robot can do, `b` either, the human much faster at it.
+fn two_tasks() -> TaskSet {
+    job(&[
+        ("a", &[("robot", 2.0, 3.0, 1.0, 0.0)], &[]),
+        (
+            "b",
+            &[("robot", 5.0, 9.0, 5.0, 0.0), ("human", 1.0, 2.0, 1.0, 0.5)],
+            &[],
+        ),
+    ])
+}
+
+#[test]
+fn a_rejection_removes_the_agent_and_replans() {
+    let mut exec = Executive::new(two_tasks(), cobos());
+    let first = exec.update(0.0, &[]).expect("start");
+    // The human may decline b, so it is offered, not assigned; the robot starts a.
+    assert!(first.commands.contains(&Command::Offer {
+        task: 1,
+        agent: HUMAN
+    }));
+    assert!(first.commands.contains(&Command::Assign {
+        task: 0,
+        agent: ROBOT
+    }));
+    let before = replans(&exec);
+    let next = exec
+        .update(
+            1.0,
+            &[
+                at(
+                    0.0,
+                    Event::PhaseStarted {
+                        task: 0,
+                        agent: ROBOT,
+                        phase: Phase::Preparation,
+                    },
+                ),
+                at(
+                    1.0,
+                    Event::Rejected {
+                        task: 1,
+                        agent: HUMAN,
+                    },
+                ),
+            ],
+        )
+        .expect("rejection");
+    assert!(replans(&exec) > before, "a rejection re-plans");
+    assert_eq!(exec.job().allowed(1).collect::<Vec<_>>(), vec![ROBOT]);
+    assert_eq!(exec.job().rejections(), 1);
+    // The robot is busy with a; the new plan gives b to the robot after it.
+    assert!(next.commands.is_empty());
+    let plan = exec.policy().plan().expect("a plan");
+    assert_eq!(plan.tasks[1].agent, ROBOT);
+    assert!(plan.tasks[1].start >= plan.tasks[0].end);
+    // When a is done, the robot takes b.
+    exec.update(
+        2.0,
+        &[at(
+            2.0,
+            Event::PhaseStarted {
+                task: 0,
+                agent: ROBOT,
+                phase: Phase::Execution,
+            },
+        )],
+    )
+    .expect("execution");
+    exec.update(
+        5.0,
+        &[at(
+            5.0,
+            Event::PhaseStarted {
+                task: 0,
+                agent: ROBOT,
+                phase: Phase::Completion,
+            },
+        )],
+    )
+    .expect("completion");
+    let last = exec
+        .update(
+            6.0,
+            &[at(
+                6.0,
+                Event::Completed {
+                    task: 0,
+                    agent: ROBOT,
+                },
+            )],
+        )
+        .expect("done");
+    assert_eq!(
+        last.commands,
+        vec![Command::Assign {
+            task: 1,
+            agent: ROBOT
+        }]
+    );
+}
+
+#[test]
+fn an_overrun_replans_once_and_asks_to_be_woken() {
+    let set = job(&[
+        ("a", &[("robot", 2.0, 3.0, 1.0, 0.0)], &[]),
+        ("b", &[("human", 1.0, 1.0, 1.0, 0.0)], &["a"]),
+    ]);
+    let mut exec = Executive::new(set, cobos());
+    exec.update(0.0, &[]).expect("start");
+    let d = exec
+        .update(
+            0.0,
+            &[at(
+                0.0,
+                Event::PhaseStarted {
+                    task: 0,
+                    agent: ROBOT,
+                    phase: Phase::Preparation,
+                },
+            )],
+        )
+        .expect("prep");
+    // Preparation is planned to end at 2; the executive wants to look again at 3.
+    assert_eq!(d.wake_at, Some(3.0));
+    let before = replans(&exec);
+    exec.update(3.0, &[]).expect("overrun");
+    assert_eq!(replans(&exec), before + 1, "the overrun re-plans");
+    let plan = exec.policy().plan().expect("plan");
+    assert!(
+        plan.tasks[0].execution_start >= 3,
+        "the new plan starts a's execution no earlier than now"
+    );
+    exec.update(4.0, &[]).expect("still overrunning");
+    assert_eq!(
+        replans(&exec),
+        before + 1,
+        "the same overrun is not re-planned twice"
+    );
+}
+
+#[test]
+fn undone_progress_is_done_again() {
+    let set = job(&[("a", &[("robot", 1.0, 1.0, 1.0, 0.0)], &[])]);
+    let mut exec = Executive::new(set, cobos());
+    exec.update(0.0, &[]).expect("start");
+    exec.update(
+        3.0,
+        &[
+            at(
+                0.0,
+                Event::PhaseStarted {
+                    task: 0,
+                    agent: ROBOT,
+                    phase: Phase::Preparation,
+                },
+            ),
+            at(
+                1.0,
+                Event::PhaseStarted {
+                    task: 0,
+                    agent: ROBOT,
+                    phase: Phase::Execution,
+                },
+            ),
+            at(
+                2.0,
+                Event::PhaseStarted {
+                    task: 0,
+                    agent: ROBOT,
+                    phase: Phase::Completion,
+                },
+            ),
+            at(
+                3.0,
+                Event::Completed {
+                    task: 0,
+                    agent: ROBOT,
+                },
+            ),
+        ],
+    )
+    .expect("done");
+    assert!(exec.job().all_done());
+    let before = replans(&exec);
+    let d = exec
+        .update(5.0, &[at(5.0, Event::Undone { task: 0 })])
+        .expect("undo");
+    assert!(replans(&exec) > before);
+    assert_eq!(exec.job().undos(), 1);
+    assert_eq!(
+        d.commands,
+        vec![Command::Assign {
+            task: 0,
+            agent: ROBOT
+        }]
+    );
+    assert!(!exec.job().all_done());
+}
+
+#[test]
+fn the_human_starting_a_robot_planned_task_replans() {
+    let set = job(&[
+        (
+            "a",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 5.0, 5.0, 5.0, 0.0)],
+            &[],
+        ),
+        (
+            "b",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 5.0, 5.0, 5.0, 0.0)],
+            &[],
+        ),
+        (
+            "c",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 5.0, 5.0, 5.0, 0.0)],
+            &[],
+        ),
+    ]);
+    let mut exec = Executive::new(set, cobos());
+    let d = exec.update(0.0, &[]).expect("start");
+    let plan = exec.policy().plan().expect("plan").clone();
+    // Some task is planned for the robot but not handed out yet.
+    let later = (0..3)
+        .find(|&t| plan.tasks[t].agent == ROBOT && !d.commands.iter().any(|c| c.task() == t))
+        .expect("the robot has a later task");
+    // The human is far slower at everything, so the plan gives it nothing.
+    assert!(exec.job().is_idle(HUMAN));
+    let before = replans(&exec);
+    exec.update(
+        1.0,
+        &[at(
+            1.0,
+            Event::PhaseStarted {
+                task: later,
+                agent: HUMAN,
+                phase: Phase::Preparation,
+            },
+        )],
+    )
+    .expect("the human takes it on its own initiative");
+    assert!(replans(&exec) > before, "the plan is obsolete");
+    assert_eq!(
+        exec.policy().plan().expect("plan").tasks[later].agent,
+        HUMAN
+    );
+}
+
+/// A solver that takes longer than any budget and finds nothing.
+struct Slow;
+
+impl Solver for Slow {
+    fn name(&self) -> &'static str {
+        "slow"
+    }
+    fn supports(&self, _: &Problem) -> bool {
+        true
+    }
+    fn solve(&self, _: &Problem, settings: &SolveSettings) -> Solution {
+        std::thread::sleep(settings.time_limit + Duration::from_millis(5));
+        Solution {
+            status: tandem::scheduler::Status::Unknown,
+            schedule: None,
+            objective: None,
+            bound: 0,
+            solve_time: settings.time_limit + Duration::from_millis(5),
+            solver: "slow",
+            stats: SearchStats::default(),
+        }
+    }
+}
+
+/// Solves well the first time, then never again.
+struct FirstOnly(std::sync::atomic::AtomicBool);
+
+impl Solver for FirstOnly {
+    fn name(&self) -> &'static str {
+        "first-only"
+    }
+    fn supports(&self, _: &Problem) -> bool {
+        true
+    }
+    fn solve(&self, p: &Problem, s: &SolveSettings) -> Solution {
+        if self.0.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            Slow.solve(p, s)
+        } else {
+            AutoSolver.solve(p, s)
+        }
+    }
+}
+
+fn with_solver(solver: Box<dyn Solver>) -> Box<Cobos> {
+    Box::new(Cobos::with_solver(
+        CobosConfig {
+            budget: Duration::from_millis(5),
+            ..Default::default()
+        },
+        solver,
+    ))
+}
+
+#[test]
+fn a_solver_that_never_answers_does_not_stall_the_agents() {
+    let set = job(&[
+        ("a", &[("robot", 2.0, 3.0, 1.0, 0.0)], &[]),
+        ("b", &[("human", 1.0, 2.0, 1.0, 0.0)], &[]),
+    ]);
+    let mut exec = Executive::new(set, with_solver(Box::new(Slow)));
+    let d = exec.update(0.0, &[]).expect("start");
+    // Greedy dispatch: both agents get work although no solve succeeded.
+    assert_eq!(d.commands.len(), 2);
+    let stats = exec.policy().stats();
+    assert_eq!(stats.failed_solves, 1);
+    assert_eq!(stats.greedy_fallbacks, 1);
+}
+
+#[test]
+fn after_a_failed_solve_the_last_valid_plan_is_kept_or_repaired() {
+    let set = job(&[
+        ("a", &[("robot", 2.0, 3.0, 1.0, 0.0)], &[]),
+        (
+            "b",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 1.0, 2.0, 1.0, 0.0)],
+            &[],
+        ),
+        ("c", &[("robot", 1.0, 1.0, 1.0, 0.0)], &["a"]),
+    ]);
+    let solver = FirstOnly(std::sync::atomic::AtomicBool::new(false));
+    let mut exec = Executive::new(set, with_solver(Box::new(solver)));
+    let first = exec.update(0.0, &[]).expect("start");
+    let plan = exec.policy().plan().expect("first plan").clone();
+    let mut events = Vec::new();
+    for c in &first.commands {
+        events.push(at(
+            0.0,
+            Event::PhaseStarted {
+                task: c.task(),
+                agent: c.agent(),
+                phase: Phase::Preparation,
+            },
+        ));
+    }
+    // Time moves past the plan; the solver fails from now on.
+    let d = exec.update(1.0, &events).expect("second update");
+    let stats = exec.policy().stats();
+    assert!(stats.failed_solves >= 1 || d.commands.is_empty());
+    let kept = exec.policy().plan().expect("a plan survives");
+    // Kept or repaired in the same allocation.
+    for t in 0..3 {
+        assert_eq!(kept.tasks[t].agent, plan.tasks[t].agent);
+    }
+}
+
+#[test]
+fn bad_events_are_refused_with_a_reason() {
+    let mut exec = Executive::new(two_tasks(), cobos());
+    exec.update(0.0, &[]).expect("start");
+    let err = exec
+        .update(
+            1.0,
+            &[at(
+                1.0,
+                Event::Completed {
+                    task: 0,
+                    agent: ROBOT,
+                },
+            )],
+        )
+        .expect_err("completing a task that never started");
+    assert!(matches!(err, ExecError::Unexpected { .. }), "{err}");
+    assert!(err.to_string().contains("robot completes a"), "{err}");
+    let err = exec
+        .update(1.0, &[at(1.0, Event::Undone { task: 9 })])
+        .expect_err("unknown task");
+    assert_eq!(err, ExecError::UnknownTask(9));
+    let err = exec.update(0.5, &[]).expect_err("time runs backwards");
+    assert!(matches!(err, ExecError::TimeWentBack { .. }));
+    let err = exec.update(f64::NAN, &[]).expect_err("NaN time");
+    assert!(matches!(err, ExecError::TimeWentBack { .. }));
+    let err = exec
+        .update(
+            2.0,
+            &[at(
+                3.0,
+                Event::Rejected {
+                    task: 1,
+                    agent: HUMAN,
+                },
+            )],
+        )
+        .expect_err("an event from the future");
+    assert!(matches!(err, ExecError::EventTime { .. }));
+    // The human may not reject a task it was never offered... but it was offered b.
+    let ok = exec.update(
+        2.0,
+        &[at(
+            2.0,
+            Event::Rejected {
+                task: 1,
+                agent: HUMAN,
+            },
+        )],
+    );
+    assert!(ok.is_ok());
+    let err = exec
+        .update(
+            2.0,
+            &[at(
+                2.0,
+                Event::Rejected {
+                    task: 1,
+                    agent: ROBOT,
+                },
+            )],
+        )
+        .expect_err("rejecting a task that was neither offered nor assigned");
+    assert!(matches!(err, ExecError::Unexpected { .. }));
+}
+
+#[test]
+fn rejecting_a_task_nobody_else_may_do_is_an_error() {
+    let set = job(&[("a", &[("human", 1.0, 1.0, 1.0, 0.0)], &[])]);
+    let mut job = JobState::new(set);
+    job.commit(&Command::Offer {
+        task: 0,
+        agent: HUMAN,
+    })
+    .expect("offer");
+    let err = job
+        .apply(&at(
+            0.0,
+            Event::Rejected {
+                task: 0,
+                agent: HUMAN,
+            },
+        ))
+        .expect_err("nobody left");
+    assert_eq!(
+        err.to_string(),
+        "a was rejected by every agent allowed to do it"
+    );
+}
+
+// ---- baselines -------------------------------------------------------------------------------
+
+/// Three available tasks: x robot-only, y human-only, z allocatable.
+fn three() -> (JobState, TaskDurations) {
+    let set = job(&[
+        ("x", &[("robot", 1.0, 1.0, 1.0, 0.0)], &[]),
+        ("y", &[("human", 1.0, 1.0, 1.0, 0.0)], &[]),
+        (
+            "z",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 1.0, 1.0, 1.0, 0.2)],
+            &[],
+        ),
+    ]);
+    // Planned seconds [task][agent][phase].
+    let d = TaskDurations(vec![
+        vec![[3.0, 3.0, 3.0], [3.0, 3.0, 3.0]],
+        vec![[1.0, 1.0, 1.0], [4.0, 4.0, 4.0]],
+        vec![[2.0, 2.0, 2.0], [1.0, 1.0, 1.0]],
+    ]);
+    (JobState::new(set), d)
+}
+
+#[test]
+fn md_takes_the_shortest_with_lexicographic_ties() {
+    let (job, d) = three();
+    let md = Md::new(d);
+    // Robot: x 9 s, z 6 s.
+    assert_eq!(md.choose(ROBOT, &[0, 2]), Some(2));
+    // Human: y 12 s, z 3 s.
+    assert_eq!(md.choose(HUMAN, &[1, 2]), Some(2));
+    // Equal totals: the shorter preparation wins, then the lower index.
+    let tie = Md::new(TaskDurations(vec![
+        vec![[2.0, 1.0, 1.0]],
+        vec![[1.0, 2.0, 1.0]],
+        vec![[1.0, 2.0, 1.0]],
+    ]));
+    assert_eq!(tie.choose(ROBOT, &[0, 1, 2]), Some(1));
+    assert_eq!(tie.choose(ROBOT, &[2, 0]), Some(2));
+    let _ = job;
+}
+
+#[test]
+fn da_prefers_own_tasks_then_the_largest_advantage() {
+    let (job, d) = three();
+    let da = Da::new(d.clone());
+    // The robot's own x first, although z is shorter for it.
+    assert_eq!(da.choose(&job, ROBOT, &[0, 2]), Some(0));
+    // Without own tasks: z, whose advantage is negative for the robot (6 - 3): DA does not
+    // require a positive advantage.
+    assert_eq!(da.choose(&job, ROBOT, &[2]), Some(2));
+    // Two allocatable tasks: the larger advantage wins.
+    let set = job_two_allocatable();
+    let job2 = JobState::new(set);
+    let da2 = Da::new(TaskDurations(vec![
+        vec![[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]], // robot advantage 3
+        vec![[1.0, 1.0, 1.0], [4.0, 4.0, 4.0]], // robot advantage 9
+    ]));
+    assert_eq!(da2.choose(&job2, ROBOT, &[0, 1]), Some(1));
+    assert_eq!(da2.choose(&job2, HUMAN, &[0, 1]), Some(0));
+}
+
+fn job_two_allocatable() -> TaskSet {
+    job(&[
+        (
+            "p",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 1.0, 1.0, 1.0, 0.0)],
+            &[],
+        ),
+        (
+            "q",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 1.0, 1.0, 1.0, 0.0)],
+            &[],
+        ),
+    ])
+}
+
+#[test]
+fn ra_is_uniform_and_seeded() {
+    let draw = |seed| {
+        let mut ra = Ra::new(ChaCha8Rng::seed_from_u64(seed));
+        (0..3000)
+            .map(|_| ra.choose(&[4, 5, 6]).expect("a pick"))
+            .collect::<Vec<_>>()
+    };
+    let a = draw(1);
+    assert_eq!(a, draw(1));
+    assert_ne!(a, draw(2));
+    for t in [4, 5, 6] {
+        let share = a.iter().filter(|&&x| x == t).count() as f64 / a.len() as f64;
+        assert!((share - 1.0 / 3.0).abs() < 0.04, "task {t}: {share}");
+    }
+    assert_eq!(Ra::new(ChaCha8Rng::seed_from_u64(0)).choose(&[]), None);
+}
+
+#[test]
+fn baselines_serve_the_priority_agent_first_and_never_hand_out_a_task_twice() {
+    let set = job(&[(
+        "z",
+        &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 1.0, 1.0, 1.0, 0.0)],
+        &[],
+    )]);
+    let d = TaskDurations::means(&set);
+    let mut exec = Executive::with_priority(set, Box::new(Md::new(d)), vec![HUMAN, ROBOT]);
+    let first = exec.update(0.0, &[]).expect("start");
+    assert_eq!(
+        first.commands,
+        vec![Command::Assign {
+            task: 0,
+            agent: HUMAN
+        }]
+    );
+}
+
+#[test]
+fn a_task_is_available_once_its_predecessors_have_started() {
+    let set = job(&[
+        ("a", &[("robot", 1.0, 1.0, 1.0, 0.0)], &[]),
+        ("b", &[("human", 1.0, 1.0, 1.0, 0.0)], &["a"]),
+    ]);
+    let mut job = JobState::new(set);
+    assert!(job.is_available(0) && !job.is_available(1));
+    job.commit(&Command::Assign {
+        task: 0,
+        agent: ROBOT,
+    })
+    .expect("assign");
+    job.apply(&at(
+        0.0,
+        Event::PhaseStarted {
+            task: 0,
+            agent: ROBOT,
+            phase: Phase::Preparation,
+        },
+    ))
+    .expect("start");
+    assert!(job.is_available(1));
+    let md: Box<dyn Policy> = Box::new(Md::new(TaskDurations::means(job.set())));
+    assert_eq!(md.name(), "md");
+}
