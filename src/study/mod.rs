@@ -1,5 +1,7 @@
 //! The paper's simulation study: the grid of episodes, its CSV files, summary and box plot.
 
+pub mod episode;
 pub mod record;
 
+pub use episode::{lower_bound, run_episode};
 pub use record::{EpisodeKey, EpisodeRecord};

@@ -1,0 +1,76 @@
+//! One study episode, and the paper's normaliser.
+
+use std::time::Duration;
+
+use crate::scheduler::exact::ExactSearch;
+use crate::scheduler::{Estimate, PlanParams, Problem, SolveSettings, Solver, Status};
+use crate::sim::draws::{self, per_option};
+use crate::sim::{self, Scenario, Seeds, WorldConfig, methods};
+use crate::task::generate;
+
+use super::record::{EpisodeKey, EpisodeRecord};
+
+/// The paper's normaliser for a case, dist_seed and sim_seed: CoBOS's makespan at t = 0 with
+/// perfect knowledge of the durations and of the human's answers (its code takes the plan of
+/// the episode whose schedule seed equals the sim seed, which plans with the true durations).
+pub fn lower_bound(case: u8, dist_seed: u64, sim_seed: u64, world: &WorldConfig) -> Option<(f64, bool)> {
+    let set = generate::case(case, dist_seed)?;
+    let tag = draws::case_scenario(case, dist_seed);
+    let scenario = Scenario::draw(&set, tag, Seeds::paper(dist_seed, sim_seed, sim_seed), true, world.response);
+    let params = PlanParams {
+        lambda: 0.0,
+        tick: world.tick,
+        estimate: Estimate::Seconds(per_option(&scenario.job, &scenario.truth)),
+    };
+    let problem = Problem::new(&scenario.job, &params).ok()?;
+    // A fixed node budget keeps the bound the same on every machine.
+    let solution = ExactSearch::default().solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::from_secs(60),
+            node_limit: Some(20_000_000),
+            ..Default::default()
+        },
+    );
+    let makespan = solution.makespan()? as f64 * world.tick;
+    Some((makespan, solution.status == Status::Optimal))
+}
+
+/// Runs one episode of the grid.
+pub fn run_episode(
+    key: &EpisodeKey,
+    bound: f64,
+    world: &WorldConfig,
+    budget: methods::Budget,
+) -> Result<(EpisodeRecord, Vec<f64>), String> {
+    let label = || {
+        format!(
+            "case {} {} dist {} schedule {} sim {} det_job {}",
+            key.case, key.method, key.dist_seed, key.schedule_seed, key.sim_seed, key.det_job
+        )
+    };
+    let set = generate::case(key.case, key.dist_seed).ok_or_else(|| format!("unknown case {}", key.case))?;
+    let tag = draws::case_scenario(key.case, key.dist_seed);
+    let seeds = Seeds::paper(key.dist_seed, key.schedule_seed, key.sim_seed);
+    let scenario = Scenario::draw(&set, tag, seeds, key.det_job, world.response);
+    let policy = methods::build(&key.method, &scenario, budget).map_err(|e| e.to_string())?;
+    let mut world = world.clone();
+    world.priority = methods::human_first(&set);
+    let episode = sim::run(&scenario, policy, &world).map_err(|e| format!("{}: {e}", label()))?;
+    let stats = episode.executive.policy().stats();
+    let mut sorted = stats.solve_ms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let record = EpisodeRecord {
+        key: key.clone(),
+        planned_makespan: stats.first_makespan,
+        final_makespan: episode.makespan,
+        normalized_makespan: episode.makespan / bound,
+        rejections: episode.executive.job().rejections(),
+        replans: stats.solve_ms.len() as u32,
+        solve_ms_p50: if sorted.is_empty() { 0.0 } else { sorted[sorted.len() / 2] },
+        solve_ms_max: sorted.last().copied().unwrap_or(0.0),
+        wall_ms: episode.wall_ms,
+    };
+    Ok((record, stats.solve_ms))
+}
+
