@@ -3,6 +3,7 @@
 pub mod csv;
 pub mod episode;
 pub mod record;
+pub mod summary;
 
 pub use episode::{lower_bound, run_episode};
 pub use record::{EpisodeKey, EpisodeRecord};
