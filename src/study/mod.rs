@@ -1,5 +1,6 @@
 //! The paper's simulation study: the grid of episodes, its CSV files, summary and box plot.
 
+pub mod boxplot;
 pub mod csv;
 pub mod episode;
 pub mod record;
