@@ -107,7 +107,16 @@ pub fn serial(problem: &Problem, hint: Option<&Schedule>) -> Option<Schedule> {
     let mut order: Vec<usize> = (0..n)
         .filter(|&i| problem.tasks[i].observed.is_some())
         .collect();
-    order.sort_by_key(|&i| (!problem.tasks[i].execution_observed(), i));
+    // Facts, then tasks in preparation by when they started: the earlier starter has the
+    // area first, as in the cell.
+    order.sort_by_key(|&i| {
+        let t = &problem.tasks[i];
+        (
+            !t.execution_observed(),
+            t.observed.map_or(0, |o| o.start),
+            i,
+        )
+    });
     for &i in &order {
         let task = &problem.tasks[i];
         let obs = task.observed?;

@@ -629,7 +629,7 @@ impl<'a> Search<'a> {
     fn dfs(&mut self, node: &Node, bound: i64) -> i64 {
         self.nodes += 1;
         if self.nodes >= self.node_limit
-            || (self.nodes & 255 == 0 && Instant::now() >= self.deadline)
+            || (self.nodes & 15 == 0 && Instant::now() >= self.deadline)
         {
             self.timed_out = true;
         }
