@@ -20,8 +20,7 @@ pub struct SummaryRow {
     /// default, `method="linear"`).
     pub p10: f64,
     pub p90: f64,
-    /// Sample standard deviation (ddof = 1), the usual estimate from a sample of episodes;
-    /// NaN when `n` is 1.
+    /// Population standard deviation (ddof = 0), as the paper's table (`np.std`).
     pub std: f64,
     /// `mean` over the reference method's mean in the same case; `None` when that case has no
     /// episode of the reference method.
@@ -119,11 +118,7 @@ impl Stats {
             mean,
             p10: quantile_sorted(sorted, 0.1),
             p90: quantile_sorted(sorted, 0.9),
-            std: if sorted.len() > 1 {
-                (squares / (n - 1.0)).sqrt()
-            } else {
-                f64::NAN
-            },
+            std: (squares / n).sqrt(),
         }
     }
 }
@@ -275,28 +270,28 @@ mod tests {
         let order: Vec<(u8, &str)> = rows.iter().map(|r| (r.case, r.method.as_str())).collect();
         assert_eq!(order, [(1, "md"), (3, "cobos"), (3, "md"), (3, "zz")]);
 
-        // numpy: mean 5.5, quantile(.1) 1.9, quantile(.9) 9.1, std(ddof=1) 3.0276503540974917.
+        // numpy: mean 5.5, quantile(.1) 1.9, quantile(.9) 9.1, std 2.8722813232690143.
         let cobos = &rows[1];
         assert_eq!(cobos.n, 10);
         assert!(close(cobos.mean, 5.5));
         assert!(close(cobos.p10, 1.9), "{}", cobos.p10);
         assert!(close(cobos.p90, 9.1), "{}", cobos.p90);
-        assert!(close(cobos.std, 3.0276503540974917), "{}", cobos.std);
+        assert!(close(cobos.std, 2.8722813232690143), "{}", cobos.std);
         assert_eq!(cobos.ratio_to_reference, Some(1.0));
 
         let md = &rows[2];
         assert!(close(md.mean, 11.0) && close(md.p10, 3.8) && close(md.p90, 18.2));
-        assert!(close(md.std, 2.0 * 3.0276503540974917));
+        assert!(close(md.std, 2.0 * 2.8722813232690143));
         assert!(close(md.ratio_to_reference.expect("cobos in case 3"), 2.0));
 
         let zz = &rows[3];
         assert_eq!((zz.n, zz.mean, zz.p10, zz.p90), (1, 1.5, 1.5, 1.5));
-        assert!(zz.std.is_nan());
+        assert_eq!(zz.std, 0.0);
 
         let case1 = &rows[0];
         assert_eq!(case1.n, 2);
         assert!(close(case1.mean, 1.5) && close(case1.p10, 1.3) && close(case1.p90, 1.7));
-        assert!(close(case1.std, 0.125f64.sqrt()));
+        assert!(close(case1.std, 0.25));
         assert_eq!(case1.ratio_to_reference, None);
     }
 
@@ -306,7 +301,7 @@ mod tests {
         let mut b = a.clone();
         b.sort_by(|x, y| x.key.cmp(&y.key));
         let methods = ["md".to_string()];
-        // Debug text, because NaN (the std of one value) is not equal to itself.
+        // Debug text: compares every field, floats bit for bit as printed.
         let show = |r: &[EpisodeRecord]| format!("{:?}", summarize(r, "md", &methods));
         assert_eq!(show(&a), show(&b));
     }
@@ -336,10 +331,10 @@ mod tests {
         let table = format_table(&rows);
         let expected = "\
 case  method   n     mean     p10      p90     std   ratio
-   1  md       2   1.5000  1.3000   1.7000  0.3536       -
-   3  cobos   10   5.5000  1.9000   9.1000  3.0277  1.0000
-   3  md      10  11.0000  3.8000  18.2000  6.0553  2.0000
-   3  zz       1   1.5000  1.5000   1.5000       -  0.2727
+   1  md       2   1.5000  1.3000   1.7000  0.2500       -
+   3  cobos   10   5.5000  1.9000   9.1000  2.8723  1.0000
+   3  md      10  11.0000  3.8000  18.2000  5.7446  2.0000
+   3  zz       1   1.5000  1.5000   1.5000  0.0000  0.2727
 ";
         assert_eq!(table, expected);
 
@@ -353,10 +348,10 @@ case  method   n     mean     p10      p90     std   ratio
             lines[0],
             "case,method,n,mean,p10,p90,std,ratio_to_reference"
         );
-        assert_eq!(lines[1], "1,md,2,1.5,1.3,1.7,0.3535533905932738,");
-        assert_eq!(lines[2], "3,cobos,10,5.5,1.9,9.1,3.0276503540974917,1");
+        assert_eq!(lines[1], "1,md,2,1.5,1.3,1.7,0.25,");
+        assert_eq!(lines[2], "3,cobos,10,5.5,1.9,9.1,2.8722813232690143,1");
         assert!(
-            lines[4].starts_with("3,zz,1,1.5,1.5,1.5,,0.2727"),
+            lines[4].starts_with("3,zz,1,1.5,1.5,1.5,0,0.2727"),
             "{}",
             lines[4]
         );
