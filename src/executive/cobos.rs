@@ -9,19 +9,33 @@
 
 use std::time::Duration;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
 use crate::scheduler::{
-    AutoSolver, Estimate, PlanParams, Problem, Schedule, SolveSettings, Solver, repair, validate,
+    AutoSolver, Estimate, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Schedule, SolveSettings,
+    Solver, repair, validate,
 };
 use crate::task::{AgentIdx, TaskIdx, TaskSet};
 
 use super::{Decision, Event, JobState, PlanStats, Policy, Status};
 
 /// How an idle agent picks from its plan.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Dispatch {
     /// The first task of its own plan that is available, started as early as it can (the
     /// paper's rule).
     FirstAvailable,
+    /// Among the first `candidates` available tasks of its own plan, the one whose sampled
+    /// futures finish soonest on average: each candidate is started now in `samples` duration
+    /// draws (the same draws for every candidate), and the rest of the job is laid out greedily
+    /// in the plan's order. Ties keep the plan's choice.
+    Rollout {
+        samples: usize,
+        candidates: usize,
+        /// Leave the plan's choice only for a mean gain of more than this many ticks.
+        margin: f64,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -37,6 +51,8 @@ pub struct CobosConfig {
     /// Re-plan when a phase runs past its planned end.
     pub replan_on_overrun: bool,
     pub dispatch: Dispatch,
+    /// Seeds the duration draws of [`Dispatch::Rollout`].
+    pub rollout_seed: u64,
 }
 
 impl Default for CobosConfig {
@@ -48,6 +64,7 @@ impl Default for CobosConfig {
             node_limit: None,
             replan_on_overrun: true,
             dispatch: Dispatch::FirstAvailable,
+            rollout_seed: 0,
         }
     }
 }
@@ -59,6 +76,7 @@ pub struct Cobos {
     /// (task, phase) overruns already re-planned for.
     overruns_seen: Vec<(TaskIdx, usize)>,
     stats: PlanStats,
+    rng: ChaCha8Rng,
 }
 
 impl Cobos {
@@ -69,11 +87,12 @@ impl Cobos {
     /// With another solver, such as a deliberately slow one in tests.
     pub fn with_solver(config: CobosConfig, solver: Box<dyn Solver>) -> Self {
         Cobos {
-            config,
             solver,
             schedule: None,
             overruns_seen: Vec::new(),
             stats: PlanStats::default(),
+            rng: ChaCha8Rng::seed_from_u64(config.rollout_seed),
+            config,
         }
     }
 
@@ -152,15 +171,20 @@ impl Cobos {
         }
     }
 
-    /// The problem the next solve works on.
-    pub fn problem(&self, job: &JobState) -> Option<Problem> {
+    /// The task set the planner sees: the job's, with a task promised to an agent kept with it.
+    fn planning_set(job: &JobState) -> TaskSet {
         let mut planning = job.planning_set();
-        // A task promised to an agent stays with it.
         for (t, rec) in job.tasks().iter().enumerate() {
             if let Status::Offered { agent } | Status::Assigned { agent } = rec.status {
                 planning.tasks[t].options.retain(|o| o.agent == agent);
             }
         }
+        planning
+    }
+
+    /// The problem the next solve works on.
+    pub fn problem(&self, job: &JobState) -> Option<Problem> {
+        let planning = Cobos::planning_set(job);
         let params = PlanParams {
             estimate: self.estimate_for(job.set(), &planning),
             ..self.config.params.clone()
@@ -215,6 +239,85 @@ impl Cobos {
             .min_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
     }
 
+    /// [`Dispatch::Rollout`]: the candidate with the best mean sampled makespan.
+    fn rollout_pick(
+        &mut self,
+        job: &JobState,
+        agent: AgentIdx,
+        taken: &[TaskIdx],
+        samples: usize,
+        max_candidates: usize,
+        margin: f64,
+    ) -> Option<TaskIdx> {
+        let plan = self.schedule.as_ref()?;
+        let mut candidates: Vec<TaskIdx> = (0..plan.tasks.len())
+            .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
+            .filter(|&t| job.is_available(t) && job.may_do(t, agent))
+            .collect();
+        candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
+        candidates.truncate(max_candidates.max(1));
+        if candidates.len() <= 1 {
+            return candidates.first().copied();
+        }
+        let planning = Cobos::planning_set(job);
+        let tick = self.config.params.tick;
+        let frozen = job.frozen(tick);
+        let mut score = vec![0i64; candidates.len()];
+        for _ in 0..samples {
+            let mut table: Vec<Vec<[f64; 3]>> = planning
+                .tasks
+                .iter()
+                .map(|t| {
+                    t.options
+                        .iter()
+                        .map(|o| [0, 1, 2].map(|k| o.duration[k].sample(&mut self.rng)))
+                        .collect()
+                })
+                .collect();
+            // A phase under way lasts longer than it has so far: draw it given that.
+            for (t, rec) in job.tasks().iter().enumerate() {
+                if let Status::Running { agent: a, phase } = rec.status
+                    && let Some(o) = planning.tasks[t].options.iter().position(|o| o.agent == a)
+                    && let Some(started) = rec.phase_start[phase.index()]
+                {
+                    let elapsed = job.now() - started;
+                    let d = &planning.tasks[t].options[o].duration[phase.index()];
+                    let mut draw = table[t][o][phase.index()];
+                    for _ in 0..16 {
+                        if draw > elapsed {
+                            break;
+                        }
+                        draw = d.sample(&mut self.rng);
+                    }
+                    table[t][o][phase.index()] = draw.max(elapsed + tick);
+                }
+            }
+            let params = PlanParams {
+                estimate: Estimate::Seconds(table),
+                ..self.config.params.clone()
+            };
+            let base = Problem::with_frozen(&planning, &params, &frozen).ok()?;
+            for (i, &c) in candidates.iter().enumerate() {
+                let mut p = base.clone();
+                p.tasks[c].observed = Some(Observed {
+                    agent,
+                    start: frozen.now,
+                    execution_start: None,
+                    completion_start: None,
+                    end: None,
+                });
+                score[i] += match repair::serial(&p, Some(plan)) {
+                    Some(s) => validate(&p, &s).map_or(i64::MAX / 1024, |e| e.objective),
+                    None => i64::MAX / 1024,
+                };
+            }
+        }
+        let best = (0..candidates.len()).min_by_key(|&i| (score[i], i))?;
+        // Candidate 0 is the plan's own choice.
+        let gain = (score[0] - score[best]) as f64 / (samples as f64 * OBJECTIVE_SCALE as f64);
+        Some(candidates[if gain > margin { best } else { 0 }])
+    }
+
     /// Without a plan: the shortest available task (the fallback of last resort).
     fn greedy_pick(job: &JobState, agent: AgentIdx, taken: &[TaskIdx]) -> Option<TaskIdx> {
         let set = job.set();
@@ -256,6 +359,11 @@ impl Policy for Cobos {
             let pick = match self.schedule {
                 Some(_) => match self.config.dispatch {
                     Dispatch::FirstAvailable => self.next_in_plan(job, agent, &taken),
+                    Dispatch::Rollout {
+                        samples,
+                        candidates,
+                        margin,
+                    } => self.rollout_pick(job, agent, &taken, samples, candidates, margin),
                 },
                 None => Cobos::greedy_pick(job, agent, &taken),
             };

@@ -6,9 +6,9 @@
 //! - `cobos`: our default (see [`improved`]).
 //! - `ra`, `md`, `da`: the baselines, ranking by the same planning samples as the paper's.
 //!
-//! A `cobos` name may carry settings after a colon, for experiments:
-//! `cobos:estimate=mean,lambda=0.5,overrun=false` (estimate `mean`, `sample` or `qNN`, a
-//! quantile in percent).
+//! A `cobos` or `cobos-paper` name may carry settings after colons, for experiments:
+//! `cobos:estimate=mean:lambda=0.5:overrun=false:rollout=16:margin=2` (estimate `mean`,
+//! `sample` or `qNN`, a quantile in percent; `rollout=0` is the paper's dispatch).
 
 use std::time::Duration;
 
@@ -40,18 +40,26 @@ pub enum Method {
         estimate: PlanEstimate,
         lambda: f64,
         overrun: bool,
+        /// Rollout samples per dispatch (0: the paper's first-available rule).
+        rollout: usize,
+        /// Ticks a rollout must gain to overrule the plan.
+        margin: f64,
     },
     Ra,
     Md,
     Da,
 }
 
-/// Our `cobos` defaults, chosen by the numbers in the README's study section.
+/// Our `cobos` defaults, chosen by the numbers in the README's study section: plan on the
+/// mixture means with the rejection term (lambda 1), re-plan on overruns, and dispatch by an
+/// 8-sample rollout that overrules the plan's next task for a mean gain of over one tick.
 pub fn improved() -> Method {
     Method::Cobos {
         estimate: PlanEstimate::Mean,
         lambda: 1.0,
         overrun: true,
+        rollout: 8,
+        margin: 1.0,
     }
 }
 
@@ -61,12 +69,14 @@ pub fn paper() -> Method {
         estimate: PlanEstimate::Sample,
         lambda: 0.0,
         overrun: false,
+        rollout: 0,
+        margin: 0.0,
     }
 }
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error(
-    "unknown method \"{0}\": expected cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN,lambda=X,overrun=true|false)"
+    "unknown method \"{0}\": expected cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN:lambda=X:overrun=true|false:rollout=N:margin=X)"
 )]
 pub struct UnknownMethod(pub String);
 
@@ -82,11 +92,13 @@ impl Method {
             "da" => Method::Da,
             _ => return Err(bad()),
         };
-        for setting in settings.split(',').filter(|s| !s.is_empty()) {
+        for setting in settings.split(':').filter(|s| !s.is_empty()) {
             let Method::Cobos {
                 estimate,
                 lambda,
                 overrun,
+                rollout,
+                margin,
             } = &mut method
             else {
                 return Err(bad());
@@ -114,6 +126,8 @@ impl Method {
                     }
                 }
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
+                "rollout" => *rollout = value.parse().map_err(|_| bad())?,
+                "margin" => *margin = value.parse().map_err(|_| bad())?,
                 _ => return Err(bad()),
             }
         }
@@ -133,7 +147,7 @@ impl Default for Budget {
     fn default() -> Self {
         Budget {
             time: Duration::from_millis(100),
-            nodes: Some(60_000),
+            nodes: Some(10_000),
         }
     }
 }
@@ -165,6 +179,8 @@ pub fn build(
             estimate,
             lambda,
             overrun,
+            rollout,
+            margin,
         } => {
             let estimate = match estimate {
                 PlanEstimate::Mean => Estimate::Mean,
@@ -183,7 +199,18 @@ pub fn build(
                 budget: budget.time,
                 node_limit: budget.nodes,
                 replan_on_overrun: overrun,
-                dispatch: Dispatch::FirstAvailable,
+                dispatch: if rollout == 0 {
+                    Dispatch::FirstAvailable
+                } else {
+                    Dispatch::Rollout {
+                        samples: rollout,
+                        candidates: 6,
+                        margin,
+                    }
+                },
+                rollout_seed: draws::mix(
+                    draws::CHOICES ^ scenario.tag ^ draws::mix(scenario.seeds.schedule),
+                ),
             }))
         }
         Method::Ra => Box::new(Ra::new(draws::stream(
