@@ -9,6 +9,7 @@ use crate::scheduler::{self, PlanParams};
 use crate::{bench, gantt, task};
 
 mod simulate;
+mod study;
 
 /// Exit code for unusable input (bad task file, bad arguments).
 pub const EXIT_BAD_INPUT: u8 = 2;
@@ -62,8 +63,13 @@ pub enum Command {
     /// Run one episode of the paper's probabilistic simulation: the event log and a Gantt
     /// chart of the first plan against what happened.
     Simulate {
-        file: PathBuf,
-        /// cobos, cobos-paper, ra, md or da (cobos takes settings: cobos:estimate=q60,lambda=0).
+        /// A task file, or `case:N` for the study's case N (drawn with --dist-seed), which
+        /// reproduces a study episode exactly.
+        file: String,
+        /// The dist_seed of `case:N`.
+        #[arg(long, default_value_t = 0)]
+        dist_seed: u64,
+        /// cobos, cobos-paper, ra, md or da (cobos takes settings: cobos:estimate=q60:lambda=0).
         #[arg(long, default_value = "cobos")]
         method: String,
         /// Seed of the true durations and of the human's answers.
@@ -89,6 +95,9 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the paper's simulation study (or part K/N of it) in parallel; write episodes.csv,
+    /// summary.csv and boxplot.png. A rerun skips episodes already in DIR/episodes.csv.
+    Study(StudyArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -122,10 +131,85 @@ pub enum BenchCommand {
     },
 }
 
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct StudyArgs {
+    #[command(subcommand)]
+    pub merge: Option<StudyCommand>,
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5,6,8")]
+    pub cases: Vec<u8>,
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "cobos,cobos-paper,ra,md,da"
+    )]
+    pub methods: Vec<String>,
+    /// dist_seed 0..N-1 (draws each case's task set).
+    #[arg(long, default_value_t = 10)]
+    pub dist_seeds: u64,
+    /// schedule_seed 0..N-1 (the planner's samples and the random baseline).
+    #[arg(long, default_value_t = 100)]
+    pub schedule_seeds: u64,
+    /// sim_seed 0..N-1 (the true durations and the answers); the paper uses 1.
+    #[arg(long, default_value_t = 1)]
+    pub sim_seeds: u64,
+    #[arg(long, default_value = "study")]
+    pub out: PathBuf,
+    /// Run part K of N (K from 0), e.g. --shard $SLURM_ARRAY_TASK_ID/8.
+    #[arg(long, default_value = "0/1")]
+    pub shard: String,
+    /// Wall-clock budget of one re-plan, in milliseconds.
+    #[arg(long, default_value_t = 100.0)]
+    pub budget_ms: f64,
+    /// Search nodes per re-plan (0: no node limit); a node budget keeps results the same on
+    /// every machine.
+    #[arg(long, default_value_t = 10_000)]
+    pub node_limit: u64,
+    #[arg(long, value_enum, default_value = "reservation")]
+    pub area: AreaArg,
+    #[arg(long, value_enum, default_value = "paper")]
+    pub response: ResponseArg,
+    /// The normaliser: truth (the paper's code: the perfect-knowledge plan) or min-plan (the
+    /// smallest det_job plan of cobos-paper over this grid's schedule seeds, as the reference
+    /// table was measured).
+    #[arg(long, value_enum, default_value = "truth")]
+    pub bound: BoundArg,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum StudyCommand {
+    /// Combine the episodes.csv of several shard directories, then summarise and plot.
+    Merge {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value = "study")]
+        out: PathBuf,
+        /// Method order of the table and plot.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "cobos,cobos-paper,ra,md,da"
+        )]
+        methods: Vec<String>,
+    },
+}
+
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
 pub enum AreaArg {
     Reservation,
     FirstReady,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum BoundArg {
+    Truth,
+    MinPlan,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -191,8 +275,42 @@ pub fn run() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), CliError> {
     match command {
         Command::Check { files } => check(&files),
+        Command::Study(args) => {
+            if let Some(StudyCommand::Merge { dirs, out, methods }) = args.merge {
+                return study::merge(&dirs, &out, &methods);
+            }
+            if let Some(n) = args.threads {
+                // Only fails if a pool already exists, which keeps its size: harmless.
+                let _ = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n.max(1))
+                    .build_global();
+            }
+            let shard =
+                crate::study::run::Shard::parse(&args.shard).map_err(CliError::bad_input)?;
+            let grid = crate::study::run::Grid {
+                cases: args.cases,
+                methods: args.methods,
+                dist_seeds: (0..args.dist_seeds).collect(),
+                schedule_seeds: (0..args.schedule_seeds).collect(),
+                sim_seeds: (0..args.sim_seeds).collect(),
+                det_jobs: vec![true, false],
+            };
+            study::run(study::Options {
+                grid,
+                out: args.out,
+                shard,
+                world: world_config(args.area, args.response),
+                budget: study::budget(args.budget_ms, args.node_limit)?,
+                bound: match args.bound {
+                    BoundArg::Truth => crate::study::Bound::Truth,
+                    BoundArg::MinPlan => crate::study::Bound::MinPlan,
+                },
+                progress: !args.quiet,
+            })
+        }
         Command::Simulate {
             file,
+            dist_seed,
             method,
             seed,
             schedule_seed,
@@ -202,14 +320,17 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             response,
             json,
         } => {
+            let (set, tag) = simulate::task_set(&file, dist_seed)?;
             let mut world = world_config(area, response);
-            // The paper's cases serve the human first; other files keep their agent order.
-            world.priority = crate::sim::methods::human_first(&task::load(&file)?);
+            // Agents named "human" go first, as in the paper's code.
+            world.priority = crate::sim::methods::human_first(&set);
             simulate::run(simulate::Options {
-                file: &file,
+                set,
+                tag,
+                origin: file,
                 method: &method,
                 seeds: crate::sim::Seeds {
-                    dist: 0,
+                    dist: dist_seed,
                     schedule: schedule_seed.unwrap_or(seed),
                     sim: seed,
                     answer: answer_seed.unwrap_or(seed),

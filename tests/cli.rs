@@ -220,3 +220,119 @@ fn an_empty_job_schedules_to_nothing() {
     assert_eq!(json["makespan"], 0);
     assert_eq!(json["tasks"].as_array().map(Vec::len), Some(0));
 }
+
+#[test]
+fn simulate_prints_the_log_and_plan_against_actual() {
+    let out = tandem(&[
+        "simulate",
+        "tasks/case5.toml",
+        "--method",
+        "cobos-paper",
+        "--seed",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "-> offer",
+        "<- human",
+        "robot plan",
+        "robot actual",
+        "human actual",
+        "makespan",
+    ] {
+        assert!(text.contains(needle), "{needle} missing in:\n{text}");
+    }
+    // Bit for bit reproducible, but for the measured solve time on the last line.
+    let again = tandem(&[
+        "simulate",
+        "tasks/case5.toml",
+        "--method",
+        "cobos-paper",
+        "--seed",
+        "2",
+    ]);
+    let untimed = |o: &[u8]| {
+        let text = String::from_utf8_lossy(o).to_string();
+        text.rsplit_once("slowest solve")
+            .map_or(text.clone(), |(head, _)| head.to_string())
+    };
+    assert_eq!(untimed(&out.stdout), untimed(&again.stdout));
+}
+
+#[test]
+fn simulate_json_reproduces_a_study_episode() {
+    let out = tandem(&[
+        "simulate",
+        "case:4",
+        "--dist-seed",
+        "1",
+        "--seed",
+        "0",
+        "--schedule-seed",
+        "3",
+        "--method",
+        "da",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(v["method"], "da");
+    assert_eq!(v["seeds"]["schedule"], 3);
+    let tasks = v["tasks"].as_array().expect("tasks");
+    assert_eq!(tasks.len(), 16);
+    let end = tasks
+        .iter()
+        .map(|t| t["actual"]["completion"][1].as_i64().expect("end"))
+        .max()
+        .expect("tasks");
+    assert_eq!(v["makespan"].as_f64(), Some(end as f64));
+    assert!(v["log"].as_array().expect("log").len() > 16 * 4);
+    // The same episode as the study's row for it.
+    let bound = tandem::study::lower_bound(4, 1, 0, &tandem::sim::WorldConfig::default())
+        .expect("bound")
+        .0;
+    let key = tandem::study::EpisodeKey {
+        case: 4,
+        method: "da".into(),
+        dist_seed: 1,
+        schedule_seed: 3,
+        sim_seed: 0,
+        det_job: false,
+    };
+    let (row, _) = tandem::study::run_episode(
+        &key,
+        bound,
+        &tandem::sim::WorldConfig::default(),
+        tandem::sim::methods::Budget::default(),
+    )
+    .expect("episode");
+    assert_eq!(row.final_makespan, end as f64);
+}
+
+#[test]
+fn simulate_refuses_bad_arguments() {
+    let out = tandem(&["simulate", "tasks/case1.toml", "--method", "best"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown method \"best\""));
+    let out = tandem(&["simulate", "case:9"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown case"));
+    let out = tandem(&["simulate", "no/such/file.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = tandem(&[
+        "simulate",
+        "tasks/case1.toml",
+        "--method",
+        "cobos:lambda=-1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -13,7 +13,10 @@ use crate::task::{self, TaskSet};
 use super::CliError;
 
 pub struct Options<'a> {
-    pub file: &'a Path,
+    pub set: TaskSet,
+    /// Names the random streams (see `sim::draws::case_scenario`).
+    pub tag: u64,
+    pub origin: String,
     pub method: &'a str,
     pub seeds: Seeds,
     pub det_job: bool,
@@ -21,14 +24,35 @@ pub struct Options<'a> {
     pub json: bool,
 }
 
+/// The task set of a file, or of `case:N` drawn with `dist_seed`, and its stream tag.
+pub fn task_set(file: &str, dist_seed: u64) -> Result<(TaskSet, u64), CliError> {
+    if let Some(n) = file.strip_prefix("case:") {
+        let case: u8 = n
+            .parse()
+            .ok()
+            .filter(|c| (1..=8).contains(c))
+            .ok_or_else(|| CliError::bad_input(format!("unknown case \"{n}\" (1-8)")))?;
+        let set = task::generate::case(case, dist_seed)
+            .ok_or_else(|| CliError::bad_input(format!("unknown case {case}")))?;
+        return Ok((set, sim::draws::case_scenario(case, dist_seed)));
+    }
+    Ok((task::load(Path::new(file))?, 0))
+}
+
 pub fn run(opts: Options) -> Result<(), CliError> {
-    let set = task::load(opts.file)?;
-    let scenario = Scenario::draw(&set, 0, opts.seeds, opts.det_job, opts.world.response);
+    let set = opts.set;
+    let scenario = Scenario::draw(
+        &set,
+        opts.tag,
+        opts.seeds,
+        opts.det_job,
+        opts.world.response,
+    );
     let policy = methods::build(opts.method, &scenario, methods::Budget::default())
         .map_err(|e| CliError::bad_input(e.to_string()))?;
     let episode = sim::run(&scenario, policy, &opts.world).map_err(|e| CliError {
         code: 1,
-        message: format!("{}: {e}", opts.file.display()),
+        message: format!("{}: {e}", opts.origin),
     })?;
     if opts.json {
         println!("{:#}", to_json(&scenario, &episode, opts.method));

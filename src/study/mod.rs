@@ -4,7 +4,8 @@ pub mod boxplot;
 pub mod csv;
 pub mod episode;
 pub mod record;
+pub mod run;
 pub mod summary;
 
-pub use episode::{lower_bound, run_episode};
+pub use episode::{Bound, lower_bound, paper_plan_makespan, run_episode};
 pub use record::{EpisodeKey, EpisodeRecord};

@@ -1,0 +1,284 @@
+//! The simulation's samplers, its world rules and whole episodes: reproducible, physically
+//! consistent, and the same executive for every method.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tandem::scheduler::TaskTimes;
+use tandem::sim::draws::{self, Response};
+use tandem::sim::{self, AreaRule, Scenario, Seeds, WorldConfig, methods};
+use tandem::task::{Duration, Mode, Phase, generate};
+
+fn mixture() -> Duration {
+    Duration {
+        modes: vec![
+            Mode {
+                mean: 4.0,
+                std: 1.0,
+                weight: 0.7,
+            },
+            Mode {
+                mean: 12.0,
+                std: 7.0,
+                weight: 0.3,
+            },
+        ],
+    }
+}
+
+#[test]
+fn duration_samples_match_the_mixture_mean_and_weights() {
+    let d = mixture();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let draws: Vec<f64> = (0..40_000).map(|_| d.sample(&mut rng)).collect();
+    let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+    // Mixture mean 6.4; the floor at 1 lifts the long mode's low tail a little.
+    assert!((mean - d.mean()).abs() < 0.15, "mean {mean}");
+    // The short mode lies within 4 +- 3 almost surely; the long mode mostly beyond it.
+    let short = draws.iter().filter(|&&x| x <= 7.0).count() as f64 / draws.len() as f64;
+    let long_below = 0.3 * 0.33; // P(N(12, 7) <= 7.5) is about a third.
+    assert!(
+        (short - (0.7 + long_below)).abs() < 0.03,
+        "short share {short}"
+    );
+    assert!(draws.iter().all(|&x| x >= 1.0 && x.fract() == 0.0));
+}
+
+#[test]
+fn quantiles_invert_the_mixture() {
+    let d = mixture();
+    let median = d.quantile(0.5);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let below = (0..20_000)
+        .filter(|_| d.sample(&mut rng) <= median.round())
+        .count() as f64
+        / 2e4;
+    assert!((below - 0.5).abs() < 0.06, "{below}");
+    assert!(d.quantile(0.9) > d.quantile(0.6));
+    assert_eq!(Duration::fixed(3.0).quantile(0.9), 3.0);
+}
+
+#[test]
+fn answers_follow_the_rejection_probability_and_response_times_are_uniform() {
+    let set = generate::case(4, 0).expect("case 4");
+    let human = 1;
+    let mut rejected = 0.0;
+    let mut expected = 0.0;
+    let mut delays = Vec::new();
+    for seed in 0..2000 {
+        let a = draws::answers(
+            &set,
+            Response::Uniform { min: 1, max: 10 },
+            &mut draws::stream(draws::ANSWERS, 7, seed),
+        );
+        for (t, task) in set.tasks.iter().enumerate() {
+            let p = task.option_for(human).map_or(0.0, |o| o.reject);
+            expected += p;
+            rejected += a.rejects[t][human] as u8 as f64;
+            // The robot never rejects.
+            assert!(!a.rejects[t][0]);
+        }
+        delays.extend(a.delay);
+    }
+    assert!(
+        (rejected - expected).abs() / expected < 0.03,
+        "{rejected} vs {expected}"
+    );
+    assert!(
+        delays
+            .iter()
+            .all(|&d| (1.0..10.0).contains(&d) && d.fract() == 0.0)
+    );
+    for v in 1..10 {
+        let share = delays.iter().filter(|&&d| d == v as f64).count() as f64 / delays.len() as f64;
+        assert!((share - 1.0 / 9.0).abs() < 0.01, "{v}: {share}");
+    }
+}
+
+#[test]
+fn det_job_makes_the_rejected_tasks_robot_only() {
+    let set = generate::case(4, 1).expect("case 4");
+    let seeds = Seeds::paper(1, 0, 0);
+    let tag = draws::case_scenario(4, 1);
+    let open = Scenario::draw(&set, tag, seeds, false, Response::Paper);
+    let det = Scenario::draw(&set, tag, seeds, true, Response::Paper);
+    assert_eq!(
+        open.truth, det.truth,
+        "det_job does not change the durations"
+    );
+    for (t, task) in det.job.tasks.iter().enumerate() {
+        let will_reject = open.answers.rejects[t][1];
+        if set.tasks[t].is_allocatable() {
+            assert_eq!(
+                task.options.len(),
+                if will_reject { 1 } else { 2 },
+                "{}",
+                task.id
+            );
+        }
+        assert!(task.options.iter().all(|o| o.reject == 0.0));
+    }
+}
+
+#[test]
+fn the_schedule_seed_equal_to_the_sim_seed_plans_with_the_truth() {
+    // The paper's code has this property, and its lower bound relies on it.
+    let set = generate::case(5, 2).expect("case 5");
+    let tag = draws::case_scenario(5, 2);
+    let same = Scenario::draw(&set, tag, Seeds::paper(2, 0, 0), false, Response::Paper);
+    assert_eq!(same.planning_samples(), same.truth);
+    let other = Scenario::draw(&set, tag, Seeds::paper(2, 1, 0), false, Response::Paper);
+    assert_ne!(other.planning_samples(), other.truth);
+}
+
+/// The rules of the cell, checked on what actually happened.
+fn check_physics(scenario: &Scenario, actual: &[TaskTimes]) {
+    let job = &scenario.job;
+    for (i, a) in actual.iter().enumerate() {
+        let [p, e, c] = scenario.truth[i][a.agent];
+        assert!(job.tasks[i].option_for(a.agent).is_some(), "allowed agent");
+        assert!(
+            a.execution_start - a.start >= p as i64,
+            "preparation at least its duration"
+        );
+        assert_eq!(a.completion_start - a.execution_start, e as i64);
+        assert_eq!(a.end - a.completion_start, c as i64);
+        for &d in &job.tasks[i].after {
+            assert!(
+                a.execution_start >= actual[d].completion_start,
+                "precedence"
+            );
+        }
+        for (j, b) in actual.iter().enumerate().skip(i + 1) {
+            assert!(
+                a.completion_start <= b.execution_start || b.completion_start <= a.execution_start,
+                "executions of {} and {} overlap",
+                job.tasks[i].id,
+                job.tasks[j].id
+            );
+            if a.agent == b.agent {
+                assert!(a.end <= b.start || b.end <= a.start, "one task at a time");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_method_finishes_every_case_within_the_rules_and_reproducibly() {
+    for case in [1u8, 2, 3, 4, 5, 6, 7, 8] {
+        let set = generate::case(case, 3).expect("case");
+        let tag = draws::case_scenario(case, 3);
+        for method in methods::DEFAULT_METHODS {
+            for (det, area) in [(false, AreaRule::Reservation), (true, AreaRule::FirstReady)] {
+                let scenario =
+                    Scenario::draw(&set, tag, Seeds::paper(3, 5, 0), det, Response::Paper);
+                let world = WorldConfig {
+                    area,
+                    priority: methods::human_first(&set),
+                    ..Default::default()
+                };
+                let run = || {
+                    let policy = methods::build(method, &scenario, methods::Budget::default())
+                        .expect("method");
+                    sim::run(&scenario, policy, &world).expect("the episode completes")
+                };
+                let a = run();
+                check_physics(&scenario, &a.actual);
+                assert_eq!(
+                    a.makespan,
+                    a.actual.iter().map(|t| t.end).max().unwrap_or(0) as f64
+                );
+                // Bit for bit: the same log and times again.
+                let b = run();
+                assert_eq!(a.actual, b.actual, "case {case} {method}");
+                assert_eq!(a.executive.log(), b.executive.log());
+                if det {
+                    assert_eq!(a.executive.job().rejections(), 0);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn response_times_delay_the_human() {
+    let set = generate::case(6, 0).expect("case 6");
+    let tag = draws::case_scenario(6, 0);
+    let scenario = Scenario::draw(
+        &set,
+        tag,
+        Seeds::paper(0, 1, 0),
+        false,
+        Response::Uniform { min: 1, max: 10 },
+    );
+    let world = WorldConfig {
+        response: Response::Uniform { min: 1, max: 10 },
+        priority: methods::human_first(&set),
+        ..Default::default()
+    };
+    let policy = methods::build("md", &scenario, methods::Budget::default()).expect("md");
+    let episode = sim::run(&scenario, policy, &world).expect("completes");
+    check_physics(&scenario, &episode.actual);
+    // An offer is answered after the drawn delay.
+    use tandem::executive::{Command, Entry, Event};
+    let log = episode.executive.log();
+    let mut checked = 0;
+    for (i, l) in log.iter().enumerate() {
+        if let Entry::Out(Command::Offer { task, .. }) = l.entry {
+            let answer = log[i..].iter().find(|m| {
+                matches!(m.entry, Entry::In(Event::Accepted { task: t, .. } | Event::Rejected { task: t, .. }) if t == task)
+            });
+            let answer = answer.expect("every offer is answered");
+            assert_eq!(answer.time - l.time, scenario.answers.delay[task]);
+            checked += 1;
+        }
+    }
+    assert!(checked > 0, "case 6 offers allocatable tasks to the human");
+    let _ = Phase::Execution;
+}
+
+#[test]
+fn the_reservation_rule_gives_the_area_to_the_earlier_starter() {
+    // Two agents, one task each, both executing in the area, both started at 0 (the human
+    // first). The robot is ready first, but its execution would overlap the human's planned
+    // window: under the paper's reservation it waits for the human's to end; first-ready lets
+    // it go, and the human waits instead.
+    let text = r#"
+version = 1
+name = "two"
+agents = ["robot", "human"]
+resources = ["area"]
+[defaults]
+resources = { execution = ["area"] }
+[[task]]
+id = "h"
+agents = ["human"]
+[task.duration.human]
+preparation = 5
+execution = 3
+completion = 1
+[[task]]
+id = "r"
+agents = ["robot"]
+[task.duration.robot]
+preparation = 1
+execution = 5
+completion = 1
+"#;
+    let set = tandem::task::parse(text, "two.toml").expect("parses");
+    for (area, human_exec, robot_exec, makespan) in [
+        (AreaRule::Reservation, 5, 8, 14.0),
+        (AreaRule::FirstReady, 6, 1, 10.0),
+    ] {
+        let scenario = Scenario::draw(&set, 0, Seeds::paper(0, 0, 0), false, Response::Paper);
+        let world = WorldConfig {
+            area,
+            priority: Some(vec![1, 0]),
+            ..Default::default()
+        };
+        let policy = methods::build("md", &scenario, methods::Budget::default()).expect("md");
+        let e = sim::run(&scenario, policy, &world).expect("runs");
+        assert_eq!(e.actual[0].execution_start, human_exec, "{area:?}");
+        assert_eq!(e.actual[1].execution_start, robot_exec, "{area:?}");
+        assert_eq!(e.makespan, makespan);
+    }
+}
