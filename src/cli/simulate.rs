@@ -106,35 +106,26 @@ pub fn text(scenario: &Scenario, episode: &Episode, method: &str) -> String {
 pub fn chart(job: &TaskSet, plan: Option<&Schedule>, actual: &[TaskTimes]) -> String {
     let mut lanes = Vec::new();
     let mut bars = Vec::new();
-    for (a, name) in job.agents.iter().enumerate() {
-        if let Some(plan) = plan {
-            let lane = lanes.len();
-            lanes.push(format!("{name} plan"));
-            bars.extend(
-                plan.tasks
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, t)| t.agent == a)
-                    .map(|(i, t)| gantt::Bar {
-                        lane,
-                        bounds: bounds(t),
-                        label: job.tasks[i].id.clone(),
-                    }),
-            );
-        }
+    let mut lane_of = |name: String, tasks: &[TaskTimes], agent: usize| {
         let lane = lanes.len();
-        lanes.push(format!("{name} actual"));
+        lanes.push(name);
         bars.extend(
-            actual
+            tasks
                 .iter()
                 .enumerate()
-                .filter(|(_, t)| t.agent == a)
+                .filter(|(_, t)| t.agent == agent)
                 .map(|(i, t)| gantt::Bar {
                     lane,
                     bounds: bounds(t),
                     label: job.tasks[i].id.clone(),
                 }),
         );
+    };
+    for (a, name) in job.agents.iter().enumerate() {
+        if let Some(plan) = plan {
+            lane_of(format!("{name} plan"), &plan.tasks, a);
+        }
+        lane_of(format!("{name} actual"), actual, a);
     }
     gantt::render(&lanes, &bars, 100)
 }
