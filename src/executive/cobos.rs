@@ -126,22 +126,42 @@ impl Cobos {
         None
     }
 
-    /// Running phases past their planned end that have not been re-planned for yet.
-    fn new_overruns(&self, job: &JobState, plan: &Schedule) -> Vec<(TaskIdx, usize)> {
-        let tick = self.config.params.tick;
+    /// Phases under way that have not been re-planned for yet, with their planned end tick.
+    fn watched_phases<'a>(
+        &'a self,
+        job: &'a JobState,
+        plan: &'a Schedule,
+    ) -> impl Iterator<Item = (TaskIdx, usize, i64)> + 'a {
         job.tasks()
             .iter()
             .enumerate()
-            .filter_map(|(t, rec)| match rec.status {
+            .filter_map(move |(t, rec)| match rec.status {
                 Status::Running { phase, .. } => {
                     let k = phase.index();
-                    let planned_end = plan.tasks[t].phase(k).1 as f64 * tick;
-                    (job.now() > planned_end + 1e-9 && !self.overruns_seen.contains(&(t, k)))
-                        .then_some((t, k))
+                    (!self.overruns_seen.contains(&(t, k)))
+                        .then(|| (t, k, plan.tasks[t].phase(k).1))
                 }
                 _ => None,
             })
+    }
+
+    /// Running phases past their planned end that have not been re-planned for yet.
+    fn new_overruns(&self, job: &JobState, plan: &Schedule) -> Vec<(TaskIdx, usize)> {
+        let tick = self.config.params.tick;
+        self.watched_phases(job, plan)
+            .filter(|&(_, _, end)| job.now() > end as f64 * tick + 1e-9)
+            .map(|(t, k, _)| (t, k))
             .collect()
+    }
+
+    /// The first moment a running phase would overrun the current plan.
+    fn next_overrun_check(&self, job: &JobState) -> Option<f64> {
+        let plan = self.schedule.as_ref()?;
+        let tick = self.config.params.tick;
+        self.watched_phases(job, plan)
+            .map(|(_, _, end)| (end + 1) as f64 * tick)
+            .filter(|&check| check > job.now())
+            .min_by(f64::total_cmp)
     }
 
     /// The planning estimate for `planning` (options may have been removed from `full`).
@@ -400,25 +420,5 @@ impl Policy for Cobos {
 
     fn stats(&self) -> PlanStats {
         self.stats.clone()
-    }
-}
-
-impl Cobos {
-    /// The first moment a running phase would overrun the current plan.
-    fn next_overrun_check(&self, job: &JobState) -> Option<f64> {
-        let plan = self.schedule.as_ref()?;
-        let tick = self.config.params.tick;
-        job.tasks()
-            .iter()
-            .enumerate()
-            .filter_map(|(t, rec)| match rec.status {
-                Status::Running { phase, .. } => {
-                    let k = phase.index();
-                    let check = (plan.tasks[t].phase(k).1 + 1) as f64 * tick;
-                    (check > job.now() && !self.overruns_seen.contains(&(t, k))).then_some(check)
-                }
-                _ => None,
-            })
-            .min_by(f64::total_cmp)
     }
 }
