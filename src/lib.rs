@@ -47,6 +47,7 @@ pub mod bench;
 pub mod cli;
 pub mod executive;
 pub mod gantt;
+pub mod robot;
 pub mod scheduler;
 pub mod sim;
 pub mod study;

@@ -1,0 +1,4 @@
+//! The robot's body: our Panda model ([`panda`]) and its kinematics ([`kinematics`]).
+
+
+pub mod panda;
