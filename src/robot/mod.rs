@@ -1,4 +1,4 @@
 //! The robot's body: our Panda model ([`panda`]) and its kinematics ([`kinematics`]).
 
-
+pub mod kinematics;
 pub mod panda;

@@ -423,7 +423,7 @@ pub fn urdf() -> String {
     );
     // Links alternate in colour so that the joints stand out in a viewer.
     let colour = |i: usize| {
-        if i % 2 == 0 {
+        if i.is_multiple_of(2) {
             "panda_white"
         } else {
             "panda_dark"
