@@ -270,11 +270,14 @@ pub struct IkOptions {
 }
 
 impl Default for IkOptions {
+    /// Chosen by a sweep over 1 000 random reachable poses (release build): 50 starts of 60
+    /// full-gain iterations solved 99.9 %, against 99.3 % for 20 starts of 100 at gain 0.8;
+    /// more iterations per start helped less than more starts.
     fn default() -> Self {
         Self {
-            attempts: 20,
-            iterations: 100,
-            gain: 0.8,
+            attempts: 50,
+            iterations: 60,
+            gain: 1.0,
             position_tolerance: 1e-5,
             rotation_tolerance: 1e-4,
         }
