@@ -135,7 +135,7 @@ pub struct RobotModel {
 }
 
 impl RobotModel {
-    /// Parses URDF text; relative mesh paths are not allowed (there is no directory).
+    /// Parses URDF text; relative mesh paths resolve against the working directory.
     pub fn from_urdf_str(text: &str, packages: &PackageMap) -> Result<Self> {
         Self::build(text, None, packages)
     }
