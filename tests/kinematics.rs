@@ -248,7 +248,7 @@ fn third_party_panda_urdf_agrees_with_ours() {
         );
         for (x, y) in [(a.flange, b.flange), (a.tcp, b.tcp)] {
             let (pe, re) = pose_error(&x, &y);
-            assert!(pe <= 1e-6 && re <= 1e-6, "at {q:?}: {pe} m, {re} rad");
+            assert!(pe <= 1e-9 && re <= 1e-9, "at {q:?}: {pe} m, {re} rad");
         }
     }
 }
