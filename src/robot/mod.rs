@@ -1,4 +1,6 @@
-//! The robot's body: our Panda model ([`panda`]) and its kinematics ([`kinematics`]).
+//! The robot: our Panda model ([`panda`]), its kinematics ([`kinematics`]), and the driver
+//! traits ([`driver`]) through which the behavior tree moves it.
 
+pub mod driver;
 pub mod kinematics;
 pub mod panda;
