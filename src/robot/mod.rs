@@ -3,4 +3,5 @@
 
 pub mod driver;
 pub mod kinematics;
+pub mod motion;
 pub mod panda;
