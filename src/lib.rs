@@ -44,6 +44,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bench;
+pub mod bt;
 pub mod cli;
 pub mod executive;
 pub mod gantt;
