@@ -108,7 +108,8 @@ impl JointTrajectory {
     /// holds the first and last samples with zero velocity outside.
     pub fn sample(&self, t: f64) -> Option<([f64; DOF], [f64; DOF])> {
         let last = self.q.len().checked_sub(1)?;
-        if !(t > 0.0) {
+        // NaN counts as before the start.
+        if t.is_nan() || t <= 0.0 {
             return Some((self.q[0], if t == 0.0 { self.dq[0] } else { [0.0; DOF] }));
         }
         let x = t / self.dt;
