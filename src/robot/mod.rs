@@ -1,6 +1,9 @@
 //! The robot: our Panda model ([`panda`]), its kinematics ([`kinematics`]), and the driver
-//! traits ([`driver`]) through which the behavior tree moves it.
+//! traits ([`driver`]) through which the behavior tree moves it; with the cargo feature
+//! `franka`, `franka::FrankaArm` implements them on the real arm.
 
 pub mod driver;
+#[cfg(feature = "franka")]
+pub mod franka;
 pub mod kinematics;
 pub mod panda;
