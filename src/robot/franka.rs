@@ -1262,14 +1262,23 @@ mod tests {
         out
     }
 
+    /// Within libfranka's limits, up to the rounding of finite differences (the brake runs at
+    /// its acceleration limit, which libfranka's own margin keeps 0.001 below the robot's).
     fn within_limits(commands: &[[f64; DOF]]) {
+        let slack = 1.0 + 1e-9;
         for (j, [v, a, jerk]) in rates(commands).into_iter().enumerate() {
-            assert!(v <= fer::MAX_JOINT_VELOCITY[j], "joint {j}: velocity {v}");
             assert!(
-                a <= fer::MAX_JOINT_ACCELERATION[j],
+                v <= fer::MAX_JOINT_VELOCITY[j] * slack,
+                "joint {j}: velocity {v}"
+            );
+            assert!(
+                a <= fer::MAX_JOINT_ACCELERATION[j] * slack,
                 "joint {j}: acceleration {a}"
             );
-            assert!(jerk <= fer::MAX_JOINT_JERK[j], "joint {j}: jerk {jerk}");
+            assert!(
+                jerk <= fer::MAX_JOINT_JERK[j] * slack,
+                "joint {j}: jerk {jerk}"
+            );
         }
     }
 
