@@ -61,6 +61,29 @@ fn an_unroutable_address_fails_within_the_timeout() {
     assert!(message.contains(address), "{message}");
 }
 
+#[test]
+fn a_robot_that_never_answers_times_out() {
+    // Takes the TCP connection (the kernel accepts it into the backlog) but never answers
+    // FCI's handshake.
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind an ephemeral port");
+    let address = listener.local_addr().expect("its address").to_string();
+    let options = FrankaOptions {
+        connect_timeout: Duration::from_secs(1),
+        ..FrankaOptions::default()
+    };
+    let started = Instant::now();
+    let message = connection_message(FrankaArm::connect_with(&address, options));
+    let took = started.elapsed();
+    // Closing the listener resets the connection, which ends the connecting thread.
+    drop(listener);
+    assert!(
+        took >= Duration::from_millis(900) && took < Duration::from_secs(3),
+        "took {took:?}"
+    );
+    assert!(message.contains(&address), "{message}");
+    assert!(message.contains("within 1.0 s"), "{message}");
+}
+
 /// A minimum-jerk move of `delta` on joint `j` over `seconds`, sampled at 1 kHz.
 fn move_joint(from: [f64; DOF], j: usize, delta: f64, seconds: f64) -> JointTrajectory {
     let dt = 0.001;
