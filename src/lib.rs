@@ -53,3 +53,5 @@ pub mod scheduler;
 pub mod sim;
 pub mod study;
 pub mod task;
+pub mod twin;
+pub mod world;

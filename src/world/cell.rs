@@ -1,0 +1,305 @@
+//! The collaborative cell in Rapier: the table, the black assembly plate, the three part
+//! storages, the named zones, the Panda and the task file's blocks.
+//!
+//! The table frame is the world frame: its origin is on the table top under the robot's base,
+//! x points away from the robot towards the worker's side of the plate, z up. The plate is
+//! inset flush with the table top, so block goals at z = 0 sit on it.
+
+use rapier3d::prelude::*;
+
+use super::convert::{self, vec_to_physics};
+use super::robot::{BLOCK_GROUP, HAND_GROUP, ROBOT_GROUP, RobotBody, RobotBodyError, STATIC_GROUP};
+use crate::robot::kinematics::RobotModel;
+use crate::task::{Block, BlockShape, TaskSet};
+
+/// PLA, g/cm³ = 1000 kg/m³ per unit.
+pub const PLA_DENSITY: f64 = 1240.0;
+/// PLA on PLA and on the plate's coating; the finger pads are rubber-tipped (1.0).
+pub const BLOCK_FRICTION: f64 = 0.6;
+pub const TABLE_FRICTION: f64 = 0.5;
+
+/// An axis-aligned box of the table frame with a name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Zone {
+    pub name: String,
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Zone {
+    pub fn new(name: &str, min: [f64; 3], max: [f64; 3]) -> Self {
+        Zone {
+            name: name.to_string(),
+            min,
+            max,
+        }
+    }
+
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+
+    pub fn center(&self) -> [f64; 3] {
+        std::array::from_fn(|i| 0.5 * (self.min[i] + self.max[i]))
+    }
+
+    pub fn size(&self) -> [f64; 3] {
+        std::array::from_fn(|i| self.max[i] - self.min[i])
+    }
+}
+
+/// Layout of the cell, in the table frame (metres).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellLayout {
+    /// Table top extent in x and y.
+    pub table_min: [f64; 2],
+    pub table_max: [f64; 2],
+    /// The assembly plate (inset flush with the table top).
+    pub plate_min: [f64; 2],
+    pub plate_max: [f64; 2],
+    /// Named volumes. The assembly area and the shared storage carry the task file's
+    /// resource names; the other two storages are named for display.
+    pub zones: Vec<Zone>,
+}
+
+pub const ASSEMBLY_AREA: &str = "assembly_area";
+pub const SHARED_STORAGE: &str = "shared_storage";
+pub const ROBOT_STORAGE: &str = "robot_storage";
+pub const WORKER_STORAGE: &str = "worker_storage";
+
+impl Default for CellLayout {
+    /// The wall cell of `tasks/wall.toml`: the plate straight ahead of the robot at x = 0.5,
+    /// the robot's storage on its left (+y), the worker's on its right (-y), the shared one
+    /// next to the robot base.
+    fn default() -> Self {
+        CellLayout {
+            table_min: [-0.35, -0.8],
+            table_max: [1.1, 0.8],
+            plate_min: [0.40, -0.20],
+            plate_max: [0.60, 0.20],
+            zones: vec![
+                // Up to 0.12 m: the wall's height (at most 0.08 m) and a hand's reach above it.
+                Zone::new(ASSEMBLY_AREA, [0.40, -0.21, 0.0], [0.60, 0.21, 0.12]),
+                Zone::new(SHARED_STORAGE, [0.18, -0.235, 0.0], [0.32, 0.0, 0.20]),
+                Zone::new(ROBOT_STORAGE, [0.32, 0.22, 0.0], [0.56, 0.46, 0.20]),
+                Zone::new(WORKER_STORAGE, [0.32, -0.38, 0.0], [0.56, -0.24, 0.20]),
+            ],
+        }
+    }
+}
+
+impl CellLayout {
+    pub fn zone(&self, name: &str) -> Option<&Zone> {
+        self.zones.iter().find(|z| z.name == name)
+    }
+}
+
+/// A block in the physics.
+#[derive(Clone, Debug)]
+pub struct BlockBody {
+    pub spec: Block,
+    pub body: RigidBodyHandle,
+    pub collider: ColliderHandle,
+}
+
+/// Why the cell could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum CellError {
+    #[error(transparent)]
+    Robot(#[from] RobotBodyError),
+    #[error("block {id}: {why}")]
+    Block { id: String, why: String },
+}
+
+/// The physics world of the cell with handles to what is in it.
+pub struct Cell {
+    pub physics: PhysicsWorld,
+    pub layout: CellLayout,
+    pub robot: RobotBody,
+    pub blocks: Vec<BlockBody>,
+    pub table: RigidBodyHandle,
+    /// Simulated seconds since the start.
+    pub time: f64,
+    pub dt: f64,
+}
+
+impl Cell {
+    /// A cell with the robot (base at the table frame's origin) and the task set's blocks at
+    /// their start poses. The physics runs at `dt` seconds a step (the arm's 1 kHz: 0.001).
+    pub fn new(
+        model: &RobotModel,
+        set: &TaskSet,
+        layout: CellLayout,
+        dt: f64,
+    ) -> Result<Cell, CellError> {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        let params = &mut physics.integration_parameters;
+        params.dt = dt as Real;
+        // At 1 kHz one substep is enough; rapier rebuilds the multibody's mass matrix at every
+        // substep (most of a step's cost), so the solver iterates within the one substep
+        // instead. Measured in `tandem bench twin`.
+        params.num_solver_iterations = 1;
+        params.num_internal_pgs_iterations = 4;
+        let robot = RobotBody::insert(model, Pose::IDENTITY, &mut physics)?;
+        let table = Self::insert_table(&mut physics, &layout);
+        let mut blocks = Vec::with_capacity(set.blocks.len());
+        for spec in &set.blocks {
+            blocks.push(Self::insert_block(&mut physics, spec)?);
+        }
+        Ok(Cell {
+            physics,
+            layout,
+            robot,
+            blocks,
+            table,
+            time: 0.0,
+            dt,
+        })
+    }
+
+    fn insert_table(physics: &mut PhysicsWorld, layout: &CellLayout) -> RigidBodyHandle {
+        let table = physics.bodies.insert(RigidBodyBuilder::fixed());
+        let groups = InteractionGroups::new(
+            STATIC_GROUP,
+            ROBOT_GROUP | BLOCK_GROUP | HAND_GROUP,
+            InteractionTestMode::And,
+        );
+        let [x0, y0] = layout.table_min;
+        let [x1, y1] = layout.table_max;
+        let thickness = 0.05;
+        let top = ColliderBuilder::cuboid(
+            ((x1 - x0) / 2.0) as Real,
+            ((y1 - y0) / 2.0) as Real,
+            (thickness / 2.0) as Real,
+        )
+        .translation(vec_to_physics([
+            (x0 + x1) / 2.0,
+            (y0 + y1) / 2.0,
+            -thickness / 2.0,
+        ]))
+        .friction(TABLE_FRICTION as Real)
+        .collision_groups(groups);
+        let PhysicsWorld {
+            bodies, colliders, ..
+        } = physics;
+        colliders.insert_with_parent(top, table, bodies);
+        table
+    }
+
+    fn insert_block(physics: &mut PhysicsWorld, spec: &Block) -> Result<BlockBody, CellError> {
+        let bad = |why: &str| CellError::Block {
+            id: spec.id.clone(),
+            why: why.to_string(),
+        };
+        let [sx, sy, sz] = spec.size;
+        if !(sx > 0.0 && sy > 0.0 && sz > 0.0) || spec.start.iter().any(|v| !v.is_finite()) {
+            return Err(bad("size and start must be finite and positive"));
+        }
+        let shape = match spec.shape {
+            BlockShape::Brick | BlockShape::Cube => {
+                ColliderBuilder::cuboid((sx / 2.0) as Real, (sy / 2.0) as Real, (sz / 2.0) as Real)
+            }
+            BlockShape::Cylinder => {
+                ColliderBuilder::cylinder((sz / 2.0) as Real, (sx / 2.0) as Real)
+                    // rapier's cylinder stands on its y axis; ours on z.
+                    .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+            }
+        };
+        let collider = shape
+            .density(PLA_DENSITY as Real)
+            .friction(BLOCK_FRICTION as Real)
+            .collision_groups(InteractionGroups::new(
+                BLOCK_GROUP,
+                ROBOT_GROUP | BLOCK_GROUP | STATIC_GROUP | HAND_GROUP,
+                InteractionTestMode::And,
+            ));
+        let [x, y, z, yaw] = spec.start;
+        let pose = convert::pose_to_physics(&convert::pose_from_xyz_yaw([x, y, z + sz / 2.0, yaw]));
+        let body = physics.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(pose)
+                // Small blocks between stiff fingers: CCD keeps a fast-moving block from
+                // tunnelling through a finger pad or the plate.
+                .ccd_enabled(false),
+        );
+        let PhysicsWorld {
+            bodies, colliders, ..
+        } = physics;
+        let collider = colliders.insert_with_parent(collider, body, bodies);
+        Ok(BlockBody {
+            spec: spec.clone(),
+            body,
+            collider,
+        })
+    }
+
+    /// One physics step of `dt`.
+    pub fn step(&mut self) {
+        self.physics.step();
+        self.time += self.dt;
+    }
+
+    /// The pose of a block's bottom centre in the table frame, and whether it is at rest.
+    pub fn block_pose(&self, block: usize) -> Option<(convert::Pose, bool)> {
+        let b = self.blocks.get(block)?;
+        let rb = self.physics.bodies.get(b.body)?;
+        let centre = convert::pose_from_physics(rb.position());
+        let half = k::nalgebra::Vector3::new(0.0, 0.0, b.spec.size[2] / 2.0);
+        let bottom = centre * k::nalgebra::Translation3::from(-half);
+        let at_rest =
+            rb.is_sleeping() || (rb.linvel().length() < 2e-3 && rb.angvel().length() < 2e-2);
+        Some((bottom, at_rest))
+    }
+
+    /// Whether the block lies on neither the table nor anything resting on it: below the
+    /// table top, or outside the table's extent.
+    pub fn block_off_table(&self, block: usize) -> bool {
+        let Some((pose, _)) = self.block_pose(block) else {
+            return false;
+        };
+        let p = pose.translation.vector;
+        let [x0, y0] = self.layout.table_min;
+        let [x1, y1] = self.layout.table_max;
+        p.z < -0.01 || p.x < x0 || p.x > x1 || p.y < y0 || p.y > y1
+    }
+
+    pub fn zone(&self, name: &str) -> Option<&Zone> {
+        self.layout.zone(name)
+    }
+}
+
+/// Distance and angle of a block's pose from its goal: metres, and radians about any axis,
+/// taking a block's symmetry into account (a brick or cube looks the same turned half a turn
+/// about z; a cube also a quarter turn; a cylinder any turn about z).
+pub fn goal_error(spec: &Block, pose: &convert::Pose) -> (f64, f64) {
+    let goal = convert::pose_from_xyz_yaw(spec.goal);
+    let distance = (pose.translation.vector - goal.translation.vector).norm();
+    let relative = goal.rotation.inverse() * pose.rotation;
+    let angle = match spec.shape {
+        BlockShape::Cylinder => {
+            // Only the tilt of the axis matters.
+            let axis = relative * k::nalgebra::Vector3::z();
+            axis.z.clamp(-1.0, 1.0).acos()
+        }
+        BlockShape::Brick | BlockShape::Cube => {
+            let turns: &[f64] = if spec.shape == BlockShape::Cube {
+                &[0.0, 0.5, 1.0, 1.5]
+            } else {
+                &[0.0, 1.0]
+            };
+            turns
+                .iter()
+                .map(|t| {
+                    let flip = k::nalgebra::UnitQuaternion::from_euler_angles(
+                        0.0,
+                        0.0,
+                        t * std::f64::consts::PI,
+                    );
+                    (relative * flip).angle()
+                })
+                .fold(f64::INFINITY, f64::min)
+        }
+    };
+    (distance, angle)
+}
