@@ -1,5 +1,6 @@
-//! The robot: our Panda model ([`panda`]), its kinematics ([`kinematics`]), and the driver
-//! traits ([`driver`]) through which the behavior tree moves it; with the cargo feature
+//! The robot: our Panda model ([`panda`]), its kinematics ([`kinematics`]) and motions
+//! ([`motion`]), and the driver traits ([`driver`]) through which the behavior tree moves it.
+//! [`sim_arm::SimArm`] implements them on the physics twin's multibody; with the cargo feature
 //! `franka`, `franka::FrankaArm` implements them on the real arm.
 
 pub mod driver;
@@ -8,3 +9,4 @@ pub mod franka;
 pub mod kinematics;
 pub mod motion;
 pub mod panda;
+pub mod sim_arm;

@@ -1,0 +1,137 @@
+//! The physics cell and the simulated arm: the multibody matches the kinematics, the servo
+//! holds and tracks, blocks rest on the table.
+#![allow(clippy::needless_range_loop)]
+
+use tandem::robot::driver::{
+    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus,
+};
+use tandem::robot::kinematics::{Arm, RobotModel};
+use tandem::robot::panda::{self, DOF};
+use tandem::robot::sim_arm::SimArm;
+use tandem::world::{Cell, CellLayout, convert};
+
+fn wall() -> tandem::task::TaskSet {
+    tandem::task::load(std::path::Path::new("tasks/wall.toml")).expect("wall.toml loads")
+}
+
+#[test]
+fn multibody_link_poses_match_forward_kinematics() {
+    let model = RobotModel::panda();
+    let mut cell = Cell::new(&model, &wall(), CellLayout::default(), 0.001).unwrap();
+    let q = [0.3, -0.5, 0.2, -2.0, 0.1, 1.8, 0.6];
+    let arm = SimArm::new(&mut cell, q).unwrap();
+    let measured = arm.joint_state().q;
+    for j in 0..DOF {
+        assert!(
+            (measured[j] - q[j]).abs() < 1e-5,
+            "joint {j}: {} vs {}",
+            measured[j],
+            q[j]
+        );
+    }
+    let mut kin = Arm::panda();
+    let fk = kin.fk(&q).unwrap();
+    let hand = cell
+        .robot
+        .link_pose(panda::HAND_LINK, &cell.physics)
+        .unwrap();
+    let hand = convert::pose_from_physics(&hand);
+    let tcp = hand * k::nalgebra::Translation3::new(0.0, 0.0, panda::TCP_OFFSET);
+    let err = (tcp.translation.vector - fk.tcp.translation.vector).norm();
+    assert!(err < 1e-4, "TCP of the multibody is {err} m from FK");
+}
+
+#[test]
+fn servo_holds_ready_and_blocks_rest() {
+    let model = RobotModel::panda();
+    let set = wall();
+    let mut cell = Cell::new(&model, &set, CellLayout::default(), 0.001).unwrap();
+    let mut arm = SimArm::new(&mut cell, panda::Q_READY).unwrap();
+    let t0 = std::time::Instant::now();
+    for _ in 0..1000 {
+        arm.servo(&mut cell);
+        cell.step();
+        arm.sense(&cell);
+    }
+    eprintln!("1000 steps in {:?}", t0.elapsed());
+    let q = arm.joint_state().q;
+    for j in 0..DOF {
+        assert!(
+            (q[j] - panda::Q_READY[j]).abs() < 2e-3,
+            "joint {j} drifted to {}",
+            q[j]
+        );
+    }
+    for b in 0..cell.blocks.len() {
+        let (pose, _) = cell.block_pose(b).unwrap();
+        let start = set.blocks[b].start;
+        let d = ((pose.translation.x - start[0]).powi(2) + (pose.translation.y - start[1]).powi(2))
+            .sqrt();
+        assert!(
+            d < 1e-3 && pose.translation.z.abs() < 1e-3,
+            "block {b} moved to {:?}",
+            pose.translation
+        );
+    }
+    // A small move on joint 1 is tracked.
+    let start = arm.joint_state().q;
+    let n = 1001;
+    let mut traj = JointTrajectory {
+        dt: 0.001,
+        q: Vec::new(),
+        dq: Vec::new(),
+    };
+    for k in 0..n {
+        let s = k as f64 / (n - 1) as f64;
+        let blend = 10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5);
+        let rate = (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / 1.0;
+        let mut q = start;
+        let mut dq = [0.0; DOF];
+        q[0] += 0.5 * blend;
+        dq[0] = 0.5 * rate;
+        traj.q.push(q);
+        traj.dq.push(dq);
+    }
+    arm.follow(traj).unwrap();
+    let mut worst: f64 = 0.0;
+    for _ in 0..1500 {
+        arm.servo(&mut cell);
+        cell.step();
+        arm.sense(&cell);
+        worst = worst.max((arm.joint_state().q[0] - arm.target().0[0]).abs());
+    }
+    assert_eq!(arm.motion(), MotionStatus::Done);
+    assert!(worst < 5e-3, "tracking error {worst}");
+    eprintln!(
+        "worst tracking error {worst:.2e}, limit use {:?}",
+        arm.limit_use()
+    );
+}
+
+#[test]
+#[ignore]
+fn step_cost_breakdown() {
+    let model = RobotModel::panda();
+    let mut set = wall();
+    for (label, blocks) in [("9 blocks", set.blocks.clone()), ("no blocks", Vec::new())] {
+        set.blocks = blocks;
+        let mut cell = Cell::new(&model, &set, CellLayout::default(), 0.001).unwrap();
+        let mut arm = SimArm::new(&mut cell, panda::Q_READY).unwrap();
+        for phase in 0..3 {
+            let t0 = std::time::Instant::now();
+            let mut physics = std::time::Duration::ZERO;
+            for _ in 0..1000 {
+                arm.servo(&mut cell);
+                let p = std::time::Instant::now();
+                cell.step();
+                physics += p.elapsed();
+                arm.sense(&cell);
+            }
+            eprintln!(
+                "{label} second {phase}: total {:?}, physics {:?}",
+                t0.elapsed(),
+                physics
+            );
+        }
+    }
+}
