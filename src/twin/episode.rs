@@ -1,0 +1,288 @@
+//! One episode in the physics cell: the executive, unchanged, plans the job; its commands go
+//! onto the robot's blackboard; the behavior tree runs the skills on the simulated arm at
+//! 1 kHz; the observer turns what the physics shows into the executive's events.
+//!
+//! ```text
+//! executive ──assign──▶ blackboard ──▶ tree ──▶ skills ──▶ SimArm ──▶ Cell (rapier)
+//!     ▲                                                                  │
+//!     └──────────────────────── events ◀── observer ◀────────────────────┘
+//! ```
+
+use std::time::Instant;
+
+use rand::{RngExt as _, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::observer::Observer;
+use super::skills::{RobotSkills, Scene, SkillConfig};
+use crate::bt::{Blackboard, DueTask, RobotTree};
+use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed};
+use crate::robot::driver::Stop as _;
+use crate::robot::kinematics::RobotModel;
+use crate::robot::sim_arm::{LimitUse, SimArm};
+use crate::task::{AgentIdx, TaskSet};
+use crate::world::{Cell, CellError, CellLayout, cell::ASSEMBLY_AREA};
+
+/// Settings of a twin episode.
+#[derive(Clone, Debug)]
+pub struct TwinConfig {
+    /// Physics and control period (the arm's 1 kHz).
+    pub dt: f64,
+    /// The executive is called at least this often (seconds), and at once on any event.
+    pub executive_period: f64,
+    /// Give up after this much simulated time.
+    pub max_time: f64,
+    /// Seeds the block start jitter and the skills' IK restarts.
+    pub seed: u64,
+    /// Jitter of the block start poses: up to this many metres and radians.
+    pub start_jitter: (f64, f64),
+    pub skills: SkillConfig,
+    /// Simulated time after the job is done, to let the robot go home and blocks settle.
+    pub linger: f64,
+}
+
+impl Default for TwinConfig {
+    fn default() -> Self {
+        TwinConfig {
+            dt: 0.001,
+            executive_period: 0.1,
+            max_time: 900.0,
+            seed: 0,
+            start_jitter: (0.004, 4f64.to_radians()),
+            skills: SkillConfig::default(),
+            linger: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    #[error(transparent)]
+    Cell(#[from] CellError),
+    #[error("the arm: {0}")]
+    Arm(#[from] crate::robot::driver::DriverError),
+    #[error("the executive refused an event: {0}")]
+    Executive(#[from] ExecError),
+    #[error("the task file has no agent named `robot`")]
+    NoRobot,
+    #[error(
+        "a robot-only episode needs every task to allow the robot; {0} does not (use a robot-only variant such as tasks/wall-robot.toml)"
+    )]
+    NotRobotOnly(String),
+    #[error("task {task} names no block, and the twin needs one for every task")]
+    NoBlock { task: String },
+}
+
+/// What an episode did, for `tandem run` and the tests.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TwinReport {
+    pub makespan_s: Option<f64>,
+    pub planned_makespan_s: Option<f64>,
+    pub tasks_done: usize,
+    pub tasks_total: usize,
+    pub blocks_at_goal: usize,
+    pub blocks_off_table: usize,
+    pub grasp_retries: u32,
+    pub place_retries: u32,
+    pub planning_failures: u32,
+    /// The largest of |q|, |dq| and |tau| over their limits (q measured from the middle of its
+    /// range: 1 is at a limit).
+    pub max_joint_limit_use: f64,
+    pub joint_position_use: f64,
+    pub joint_velocity_use: f64,
+    pub joint_torque_use: f64,
+    pub servo_saturated_cycles: u64,
+    pub faults: Vec<String>,
+    pub sim_time_s: f64,
+    pub wall_s: f64,
+    pub real_time_factor: f64,
+    pub replans: usize,
+    pub rejections: u32,
+    pub undos: u32,
+    /// Worst final block error, metres and degrees.
+    pub worst_goal_distance_m: f64,
+    pub worst_goal_angle_deg: f64,
+    /// Every event into and command out of the executive, as text.
+    #[serde(skip)]
+    pub log: Vec<String>,
+    pub timed_out: bool,
+}
+
+/// A robot-only episode: the robot builds the whole job alone in the physics cell.
+pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, TwinError> {
+    let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
+    if let Some(t) = set.tasks.iter().find(|t| t.option_for(robot).is_none()) {
+        return Err(TwinError::NotRobotOnly(t.id.clone()));
+    }
+    if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
+        return Err(TwinError::NoBlock { task: t.id.clone() });
+    }
+    // Planning sees only the robot: a robot-only job is a one-agent job.
+    let mut set = set.clone();
+    for t in &mut set.tasks {
+        t.options.retain(|o| o.agent == robot);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let (dx, dyaw) = config.start_jitter;
+    for b in &mut set.blocks {
+        b.start[0] += rng.random_range(-dx..=dx);
+        b.start[1] += rng.random_range(-dx..=dx);
+        b.start[3] += rng.random_range(-dyaw..=dyaw);
+    }
+    let wall = Instant::now();
+    let layout = CellLayout::default();
+    let area = layout
+        .zone(ASSEMBLY_AREA)
+        .cloned()
+        .ok_or(TwinError::NoRobot)?;
+    let mut cell = Cell::new(&RobotModel::panda(), &set, layout, config.dt)?;
+    let arm = SimArm::new(&mut cell, config.skills.home)?;
+    let mut skills = RobotSkills::new(
+        arm,
+        set.blocks.clone(),
+        config.skills.clone(),
+        config.dt,
+        config.seed ^ 0x005e_ed1c,
+    );
+    let mut observer = Observer::new(&set, area);
+    let mut tree = RobotTree::default_robot();
+    let mut bb = Blackboard::new();
+    let policy = Cobos::new(CobosConfig {
+        node_limit: Some(10_000),
+        ..CobosConfig::default()
+    });
+    let mut executive = Executive::new(set.clone(), Box::new(policy));
+
+    let mut report = TwinReport {
+        tasks_total: set.tasks.len(),
+        ..TwinReport::default()
+    };
+    let mut pending: Vec<Timed> = Vec::new();
+    let mut next_update = 0.0;
+    let mut done_at: Option<f64> = None;
+    let mut steps: u64 = 0;
+    loop {
+        let now = steps as f64 * config.dt;
+        // Perception for the skills, then the executive, then the tree.
+        skills.scene = Scene {
+            blocks: (0..cell.blocks.len())
+                .filter_map(|b| cell.block_pose(b))
+                .collect(),
+            area_free: true,
+        };
+        let tcp = skills.tcp().translation.vector;
+        pending.extend(observer.observe(now, &cell, robot, skills.work(), [tcp.x, tcp.y, tcp.z]));
+        if !pending.is_empty() || now >= next_update {
+            let events = std::mem::take(&mut pending);
+            let decision = executive.update(now, &events)?;
+            for c in &decision.commands {
+                dispatch(c, robot, &set, &mut bb, &mut observer, &mut pending, now);
+            }
+            let wake = decision.wake_at.unwrap_or(f64::INFINITY);
+            next_update = (now + config.executive_period).min(wake.max(now + config.dt));
+            if report.planned_makespan_s.is_none() {
+                report.planned_makespan_s = executive.policy().stats().first_makespan;
+            }
+        }
+        if executive.job().all_done() && done_at.is_none() {
+            done_at = Some(now);
+        }
+        if done_at.is_some_and(|t| now >= t + config.linger) {
+            break;
+        }
+        if now >= config.max_time {
+            report.timed_out = true;
+            skills.arm.stop();
+            break;
+        }
+        tree.tick(&mut skills, &mut bb, config.dt);
+        skills.arm.servo(&mut cell);
+        cell.step();
+        skills.arm.sense(&cell);
+        steps += 1;
+    }
+    report.wall_s = wall.elapsed().as_secs_f64();
+    report.sim_time_s = steps as f64 * config.dt;
+    report.real_time_factor = report.sim_time_s / report.wall_s.max(1e-9);
+    report.makespan_s = executive.job().makespan();
+    report.tasks_done = executive
+        .job()
+        .tasks()
+        .iter()
+        .filter(|t| t.is_done())
+        .count();
+    for b in 0..cell.blocks.len() {
+        if observer.block_at_goal(&cell, b) {
+            report.blocks_at_goal += 1;
+        }
+        if cell.block_off_table(b) {
+            report.blocks_off_table += 1;
+        }
+        if let Some((pose, _)) = cell.block_pose(b) {
+            let (d, a) = crate::world::goal_error(&cell.blocks[b].spec, &pose);
+            report.worst_goal_distance_m = report.worst_goal_distance_m.max(d);
+            report.worst_goal_angle_deg = report.worst_goal_angle_deg.max(a.to_degrees());
+        }
+    }
+    let stats = &skills.stats;
+    report.grasp_retries = stats.grasp_retries;
+    report.place_retries = stats.place_retries;
+    report.planning_failures = stats.planning_failures;
+    let LimitUse { q, dq, tau, .. } = skills.arm.limit_use();
+    report.joint_position_use = q;
+    report.joint_velocity_use = dq;
+    report.joint_torque_use = tau;
+    report.max_joint_limit_use = q.max(dq).max(tau);
+    report.servo_saturated_cycles = skills.arm.saturated_cycles;
+    if let crate::robot::driver::ArmStatus::Faulted(f) =
+        crate::robot::driver::ArmMonitor::status(&skills.arm)
+    {
+        report.faults.push(f.to_string());
+    }
+    report.replans = executive.policy().stats().solve_ms.len();
+    report.rejections = executive.job().rejections();
+    report.undos = executive.job().undos();
+    report.log = executive
+        .log()
+        .iter()
+        .map(|l| crate::executive::Describe(&set, l).to_string())
+        .collect();
+    Ok(report)
+}
+
+/// Carries out one executive command in the robot-only cell.
+fn dispatch(
+    command: &Command,
+    robot: AgentIdx,
+    set: &TaskSet,
+    bb: &mut Blackboard,
+    observer: &mut Observer,
+    pending: &mut Vec<Timed>,
+    now: f64,
+) {
+    let block_of = |task: usize| {
+        set.tasks[task]
+            .block
+            .and_then(|b| set.blocks.get(b))
+            .map(|b| b.id.as_str())
+    };
+    match *command {
+        Command::Assign { task, agent } if agent == robot => {
+            bb.push_due(DueTask::new(task, block_of(task)));
+        }
+        Command::Offer { task, agent } if agent == robot => {
+            // The robot takes every task it is offered.
+            pending.push(Timed {
+                time: now,
+                event: Event::Accepted { task, agent },
+            });
+            bb.push_due(DueTask::new(task, block_of(task)));
+        }
+        Command::Withdraw { task, agent } if agent == robot => {
+            bb.withdraw(task);
+            observer.reset(task);
+        }
+        // Nobody else is in a robot-only cell; the set was reduced to the robot.
+        _ => {}
+    }
+}

@@ -1,0 +1,652 @@
+//! The robot's skills: what the behavior tree's leaves do, on any [`Arm`].
+//!
+//! The tree ([`crate::bt`]) is memoryless: it walks from the top on every tick, so each skill
+//! answers `Success` at once when its effect already holds. The skills keep one piece of
+//! memory, how far the current task got ([`Stage`]), and check it against what they see: a
+//! block that slips out of the hand sends the task back to picking.
+//!
+//! Skills see the cell only through a [`Scene`], the twin's stand-in for the real cell's
+//! fiducial markers, and move the robot only through the driver traits.
+
+use std::collections::VecDeque;
+
+use k::nalgebra as na;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::bt::{Action, Blackboard, Condition, LeafStatus, Skills};
+use crate::robot::driver::{Arm, GripperStatus, MotionStatus};
+use crate::robot::kinematics::{self, IkOptions, Pose};
+use crate::robot::motion::{self, MotionLimits};
+use crate::robot::panda::{self, DOF};
+use crate::task::{Block, BlockShape, TaskIdx};
+use crate::world::goal_error;
+
+use super::observer::Work;
+
+/// What the skills can see of the cell at one tick.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// Bottom-centre pose of each block (table frame) and whether it is at rest.
+    pub blocks: Vec<(Pose, bool)>,
+    /// Whether the robot may enter the assembly area now.
+    pub area_free: bool,
+}
+
+/// Tunables of the skills.
+#[derive(Clone, Debug)]
+pub struct SkillConfig {
+    /// Fraction of the Panda's velocity, acceleration and jerk limits that motions use.
+    pub speed_scale: f64,
+    /// Height of the TCP above a grasp pose for the approach and retreat.
+    pub approach: f64,
+    /// TCP height above the table from which the robot descends into the assembly area to
+    /// place, and to which it retreats: above the area, so that the phases are seen.
+    pub above_area: f64,
+    /// Grasp force, N.
+    pub grasp_force: f64,
+    /// Width tolerance of a grasp, m.
+    pub grasp_tolerance: f64,
+    pub home: [f64; DOF],
+    /// Where the robot waits while the human is near: raised, clear of the shared area.
+    pub safe: [f64; DOF],
+    /// A block within these of its goal is placed (the issue's 5 mm and 5°).
+    pub goal_distance: f64,
+    pub goal_angle: f64,
+    /// How long a placed block may take to come to rest before it is judged.
+    pub settle_time: f64,
+}
+
+impl Default for SkillConfig {
+    fn default() -> Self {
+        SkillConfig {
+            speed_scale: 0.5,
+            approach: 0.08,
+            above_area: 0.16,
+            grasp_force: 10.0,
+            grasp_tolerance: 0.012,
+            home: panda::Q_READY,
+            safe: [0.0, -1.1, 0.0, -2.4, 0.0, 1.4, std::f64::consts::FRAC_PI_4],
+            goal_distance: 0.005,
+            goal_angle: 5f64.to_radians(),
+            settle_time: 1.0,
+        }
+    }
+}
+
+/// How far the current task got.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Stage {
+    Holding,
+    Above,
+    Placed,
+    Retreated,
+}
+
+/// One motion or gripper step of a skill.
+#[derive(Clone, Debug)]
+enum Step {
+    Joint([f64; DOF]),
+    Line(Pose),
+    Open(f64),
+    Grasp(f64),
+    Wait(f64),
+}
+
+/// Counters the episode reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SkillStats {
+    pub grasp_retries: u32,
+    pub place_retries: u32,
+    pub planning_failures: u32,
+}
+
+/// Why a skill could not plan a step.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillError {
+    #[error("no inverse kinematics for {0}")]
+    Ik(String),
+    #[error(transparent)]
+    Motion(#[from] motion::MotionError),
+    #[error("block `{0}` is not in the cell")]
+    UnknownBlock(String),
+}
+
+/// The skills of the robot on arm `A`.
+pub struct RobotSkills<A: Arm> {
+    pub arm: A,
+    kin: kinematics::Arm,
+    blocks: Vec<Block>,
+    pub scene: Scene,
+    config: SkillConfig,
+    limits: MotionLimits,
+    dt: f64,
+    rng: ChaCha8Rng,
+    ik: IkOptions,
+    /// The skill running its steps, and the steps left.
+    script: Option<(Action, VecDeque<Step>)>,
+    /// Whether the current step was sent to the arm.
+    issued: bool,
+    waited: f64,
+    progress: Option<(TaskIdx, Stage)>,
+    /// The task the robot has taken up and not finished: what the observer attributes the
+    /// TCP's zone changes to.
+    pub working: Option<TaskIdx>,
+    pub stats: SkillStats,
+    settle: f64,
+}
+
+impl<A: Arm> RobotSkills<A> {
+    pub fn new(arm: A, blocks: Vec<Block>, config: SkillConfig, dt: f64, seed: u64) -> Self {
+        // Invariant: 0.5 is a valid scale; other scales come from the config and are checked.
+        let limits = MotionLimits::panda(config.speed_scale.clamp(0.05, 1.0))
+            .expect("a scale within (0, 1]");
+        RobotSkills {
+            arm,
+            kin: kinematics::Arm::panda(),
+            blocks,
+            scene: Scene::default(),
+            config,
+            limits,
+            dt,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            ik: IkOptions {
+                attempts: 20,
+                ..IkOptions::default()
+            },
+            script: None,
+            issued: false,
+            waited: 0.0,
+            progress: None,
+            working: None,
+            stats: SkillStats::default(),
+            settle: 0.0,
+        }
+    }
+
+    pub fn progress(&self) -> Option<(TaskIdx, Stage)> {
+        self.progress
+    }
+
+    /// What the robot is doing, for the observer.
+    pub fn work(&self) -> Option<Work> {
+        let task = self.working?;
+        let stage = self.progress.filter(|(t, _)| *t == task).map(|(_, s)| s);
+        Some(Work {
+            task,
+            loaded: matches!(stage, Some(Stage::Holding | Stage::Above)),
+            released: matches!(stage, Some(Stage::Placed | Stage::Retreated)),
+        })
+    }
+
+    /// The TCP pose of the measured joint positions.
+    pub fn tcp(&mut self) -> Pose {
+        let q = self.arm.joint_state().q;
+        self.kin
+            .fk_unchecked(&q)
+            .map(|p| p.tcp)
+            .unwrap_or_else(|_| Pose::identity())
+    }
+
+    fn block_index(&self, id: &str) -> Result<usize, SkillError> {
+        self.blocks
+            .iter()
+            .position(|b| b.id == id)
+            .ok_or_else(|| SkillError::UnknownBlock(id.to_string()))
+    }
+
+    fn holding(&self) -> bool {
+        self.arm.gripper().status == GripperStatus::Holding
+    }
+
+    /// The stage of `task`, dropped back when what it claims no longer holds.
+    fn stage_of(&mut self, task: TaskIdx) -> Option<Stage> {
+        match self.progress {
+            Some((t, stage)) if t == task => {
+                let releasing = self
+                    .script
+                    .as_ref()
+                    .is_some_and(|(a, _)| *a == Action::Place);
+                if stage <= Stage::Above && !self.holding() && !releasing {
+                    // The block slipped: pick it again from wherever it is.
+                    self.progress = None;
+                    return None;
+                }
+                Some(stage)
+            }
+            _ => None,
+        }
+    }
+
+    /// The TCP pose that grasps a block lying at `pose` (bottom centre), fingers across its
+    /// narrow side, for the hand yaw `yaw_offset` (0 or pi) relative to the block.
+    fn grasp_pose(spec: &Block, pose: &Pose, yaw_offset: f64) -> Pose {
+        let (_, _, yaw) = pose.rotation.euler_angles();
+        let height = grasp_height(spec);
+        let lift = pose.rotation * na::Vector3::new(0.0, 0.0, height);
+        Pose::from_parts(
+            na::Translation3::from(pose.translation.vector + lift),
+            na::UnitQuaternion::from_euler_angles(0.0, 0.0, yaw + yaw_offset)
+                * na::UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+        )
+    }
+
+    /// The pose straight above `pose` at the height from which the robot enters the area.
+    fn above_area(&self, pose: &Pose) -> Pose {
+        let z = pose.translation.z;
+        Self::raised(pose, (self.config.above_area - z).max(self.config.approach))
+    }
+
+    fn raised(pose: &Pose, by: f64) -> Pose {
+        Pose::from_parts(
+            na::Translation3::from(pose.translation.vector + na::Vector3::new(0.0, 0.0, by)),
+            pose.rotation,
+        )
+    }
+
+    /// IK for the grasp pose, trying both hand yaws a symmetric block allows, and keeping the
+    /// one nearest the current joints.
+    fn solve(&mut self, candidates: &[Pose]) -> Result<(Pose, [f64; DOF]), SkillError> {
+        let q_now = self.arm.joint_state().q;
+        let mut best: Option<(f64, Pose, [f64; DOF])> = None;
+        for target in candidates {
+            if let Ok(sol) = self.kin.ik(target, Some(&q_now), &mut self.rng, &self.ik) {
+                let q: [f64; DOF] = std::array::from_fn(|j| sol.q[j]);
+                let cost: f64 = (0..DOF).map(|j| (q[j] - q_now[j]).abs()).sum();
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    best = Some((cost, *target, q));
+                }
+            }
+        }
+        best.map(|(_, p, q)| (p, q)).ok_or_else(|| {
+            SkillError::Ik(format!(
+                "TCP at {:.3?}",
+                candidates[0].translation.vector.as_slice()
+            ))
+        })
+    }
+
+    fn yaws(spec: &Block) -> Vec<f64> {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        match spec.shape {
+            BlockShape::Brick => vec![0.0, PI],
+            BlockShape::Cube | BlockShape::Cylinder => vec![0.0, FRAC_PI_2, PI, -FRAC_PI_2],
+        }
+    }
+
+    fn pick_script(&mut self, block: usize) -> Result<VecDeque<Step>, SkillError> {
+        let spec = self.blocks[block].clone();
+        let (pose, _) = self.scene.blocks[block];
+        let grasps: Vec<Pose> = Self::yaws(&spec)
+            .into_iter()
+            .map(|y| Self::raised(&Self::grasp_pose(&spec, &pose, y), self.config.approach))
+            .collect();
+        let (above, q_above) = self.solve(&grasps)?;
+        let grasp = Self::raised(&above, -self.config.approach);
+        let width = grip_width(&spec);
+        Ok(VecDeque::from([
+            Step::Open((width + 0.03).min(2.0 * panda::FINGER_TRAVEL)),
+            Step::Joint(q_above),
+            Step::Line(grasp),
+            Step::Grasp(width),
+            Step::Wait(0.1),
+            Step::Line(above),
+        ]))
+    }
+
+    fn place_targets(&self, block: usize) -> Vec<Pose> {
+        let spec = &self.blocks[block];
+        let goal = crate::world::convert::pose_from_xyz_yaw(spec.goal);
+        // Release a millimetre above the goal so that the block settles onto it.
+        let goal = Self::raised(&goal, 0.001);
+        Self::yaws(spec)
+            .into_iter()
+            .map(|y| Self::grasp_pose(spec, &goal, y))
+            .collect()
+    }
+
+    fn at(&mut self, q: &[f64; DOF], tolerance: f64) -> bool {
+        let now = self.arm.joint_state().q;
+        (0..DOF).all(|j| (now[j] - q[j]).abs() < tolerance)
+    }
+
+    /// Runs the steps of `action`'s script; plans it with `plan` when none is running.
+    fn run(
+        &mut self,
+        action: Action,
+        plan: impl FnOnce(&mut Self) -> Result<VecDeque<Step>, SkillError>,
+    ) -> LeafStatus {
+        if self.script.as_ref().is_none_or(|(a, _)| *a != action) {
+            match plan(self) {
+                Ok(steps) => {
+                    self.script = Some((action, steps));
+                    self.issued = false;
+                }
+                Err(_) => {
+                    self.stats.planning_failures += 1;
+                    return LeafStatus::Failure;
+                }
+            }
+        }
+        loop {
+            let Some((_, steps)) = &self.script else {
+                return LeafStatus::Failure;
+            };
+            let Some(step) = steps.front().cloned() else {
+                self.script = None;
+                return LeafStatus::Success;
+            };
+            match self.advance(&step) {
+                LeafStatus::Success => {
+                    if let Some((_, steps)) = &mut self.script {
+                        steps.pop_front();
+                    }
+                    self.issued = false;
+                }
+                other => {
+                    if other == LeafStatus::Failure {
+                        self.script = None;
+                        self.issued = false;
+                    }
+                    return other;
+                }
+            }
+        }
+    }
+
+    /// Issues a step, or polls it once issued.
+    fn advance(&mut self, step: &Step) -> LeafStatus {
+        if !self.issued {
+            let q = self.arm.joint_state().q;
+            let sent = match step {
+                Step::Joint(goal) => motion::joint_motion(q, *goal, &self.limits, self.dt)
+                    .map_err(SkillError::from)
+                    .and_then(|t| {
+                        self.arm
+                            .follow(t)
+                            .map_err(|e| SkillError::Ik(e.to_string()))
+                    }),
+                Step::Line(target) => motion::cartesian_line(
+                    &mut self.kin,
+                    q,
+                    target,
+                    &self.limits,
+                    self.dt,
+                    &mut self.rng,
+                )
+                .map_err(SkillError::from)
+                .and_then(|t| {
+                    self.arm
+                        .follow(t)
+                        .map_err(|e| SkillError::Ik(e.to_string()))
+                }),
+                Step::Open(width) => self
+                    .arm
+                    .move_gripper(*width, 0.1)
+                    .map_err(|e| SkillError::Ik(e.to_string())),
+                Step::Grasp(width) => self
+                    .arm
+                    .grasp(
+                        *width,
+                        self.config.grasp_tolerance,
+                        0.05,
+                        self.config.grasp_force,
+                    )
+                    .map_err(|e| SkillError::Ik(e.to_string())),
+                Step::Wait(_) => {
+                    self.waited = 0.0;
+                    Ok(())
+                }
+            };
+            if sent.is_err() {
+                self.stats.planning_failures += 1;
+                return LeafStatus::Failure;
+            }
+            self.issued = true;
+        }
+        match step {
+            Step::Joint(_) | Step::Line(_) => match self.arm.motion() {
+                MotionStatus::Done | MotionStatus::Idle => LeafStatus::Success,
+                MotionStatus::Moving { .. } => LeafStatus::Running,
+                MotionStatus::Stopped | MotionStatus::Failed(_) => LeafStatus::Failure,
+            },
+            Step::Open(_) => match self.arm.gripper().status {
+                GripperStatus::Reached => LeafStatus::Success,
+                GripperStatus::Moving => LeafStatus::Running,
+                _ => LeafStatus::Failure,
+            },
+            Step::Grasp(_) => match self.arm.gripper().status {
+                GripperStatus::Holding => LeafStatus::Success,
+                GripperStatus::Moving => LeafStatus::Running,
+                _ => {
+                    self.stats.grasp_retries += 1;
+                    LeafStatus::Failure
+                }
+            },
+            Step::Wait(seconds) => {
+                self.waited += self.dt;
+                if self.waited >= *seconds {
+                    LeafStatus::Success
+                } else {
+                    LeafStatus::Running
+                }
+            }
+        }
+    }
+
+    fn current(bb: &Blackboard) -> Option<(TaskIdx, Option<String>)> {
+        bb.current().map(|d| (d.task, d.block.clone()))
+    }
+
+    fn pick(&mut self, bb: &mut Blackboard) -> LeafStatus {
+        let Some((task, block)) = Self::current(bb) else {
+            return LeafStatus::Failure;
+        };
+        if self.stage_of(task).is_some() {
+            return LeafStatus::Success;
+        }
+        self.working = Some(task);
+        let Some(block) = block.and_then(|id| self.block_index(&id).ok()) else {
+            // A task without a block has nothing to pick: it is done by being visited.
+            self.progress = Some((task, Stage::Retreated));
+            return LeafStatus::Success;
+        };
+        let status = self.run(Action::Pick, |s| s.pick_script(block));
+        if status == LeafStatus::Success {
+            if self.holding() {
+                self.progress = Some((task, Stage::Holding));
+            } else {
+                self.stats.grasp_retries += 1;
+                return LeafStatus::Failure;
+            }
+        }
+        status
+    }
+
+    fn transport(&mut self, bb: &mut Blackboard) -> LeafStatus {
+        let Some((task, block)) = Self::current(bb) else {
+            return LeafStatus::Failure;
+        };
+        match self.stage_of(task) {
+            Some(s) if s >= Stage::Above => return LeafStatus::Success,
+            Some(Stage::Holding) => {}
+            _ => return LeafStatus::Failure,
+        }
+        let Some(block) = block.and_then(|id| self.block_index(&id).ok()) else {
+            return LeafStatus::Success;
+        };
+        let status = self.run(Action::Transport, |s| {
+            let targets: Vec<Pose> = s
+                .place_targets(block)
+                .iter()
+                .map(|p| s.above_area(p))
+                .collect();
+            let (_, q) = s.solve(&targets)?;
+            Ok(VecDeque::from([Step::Joint(q)]))
+        });
+        if status == LeafStatus::Success {
+            self.progress = Some((task, Stage::Above));
+        }
+        status
+    }
+
+    fn place(&mut self, bb: &mut Blackboard) -> LeafStatus {
+        let Some((task, block)) = Self::current(bb) else {
+            return LeafStatus::Failure;
+        };
+        match self.stage_of(task) {
+            Some(s) if s >= Stage::Placed => return LeafStatus::Success,
+            Some(Stage::Above) => {}
+            _ => return LeafStatus::Failure,
+        }
+        let Some(block) = block.and_then(|id| self.block_index(&id).ok()) else {
+            return LeafStatus::Success;
+        };
+        let width = grip_width(&self.blocks[block]);
+        let status = self.run(Action::Place, |s| {
+            // Straight down from where the hand is, keeping the yaw it carries the block with.
+            let tcp = s.tcp();
+            let targets = s.place_targets(block);
+            let target = targets
+                .iter()
+                .min_by(|a, b| {
+                    a.rotation
+                        .angle_to(&tcp.rotation)
+                        .total_cmp(&b.rotation.angle_to(&tcp.rotation))
+                })
+                .copied()
+                .ok_or_else(|| SkillError::Ik("no place pose".into()))?;
+            Ok(VecDeque::from([
+                Step::Line(target),
+                Step::Open((width + 0.02).min(2.0 * panda::FINGER_TRAVEL)),
+                Step::Wait(0.1),
+            ]))
+        });
+        if status == LeafStatus::Success {
+            self.progress = Some((task, Stage::Placed));
+        }
+        status
+    }
+
+    fn retreat(&mut self, bb: &mut Blackboard) -> LeafStatus {
+        let Some((task, _)) = Self::current(bb) else {
+            return LeafStatus::Failure;
+        };
+        match self.stage_of(task) {
+            Some(Stage::Retreated) => return LeafStatus::Success,
+            Some(Stage::Placed) => {}
+            _ => return LeafStatus::Failure,
+        }
+        let status = self.run(Action::Retreat, |s| {
+            let tcp = s.tcp();
+            let up = s.above_area(&tcp);
+            Ok(VecDeque::from([Step::Line(up)]))
+        });
+        if status == LeafStatus::Success {
+            self.progress = Some((task, Stage::Retreated));
+            self.settle = 0.0;
+        }
+        status
+    }
+
+    fn finish(&mut self, bb: &mut Blackboard, dt: f64) -> LeafStatus {
+        let Some((task, block)) = Self::current(bb) else {
+            return LeafStatus::Failure;
+        };
+        if self.stage_of(task) != Some(Stage::Retreated) {
+            return LeafStatus::Failure;
+        }
+        let Some(block) = block.and_then(|id| self.block_index(&id).ok()) else {
+            bb.finish_current();
+            self.progress = None;
+            self.working = None;
+            return LeafStatus::Success;
+        };
+        let (pose, at_rest) = self.scene.blocks[block];
+        let (distance, angle) = goal_error(&self.blocks[block], &pose);
+        let placed = distance <= self.config.goal_distance && angle <= self.config.goal_angle;
+        if placed && at_rest {
+            bb.finish_current();
+            self.progress = None;
+            self.working = None;
+            return LeafStatus::Success;
+        }
+        self.settle += dt;
+        if self.settle < self.config.settle_time && (placed || !at_rest) {
+            return LeafStatus::Running;
+        }
+        // Misplaced: pick it again from where it lies.
+        self.stats.place_retries += 1;
+        self.progress = None;
+        LeafStatus::Failure
+    }
+
+    fn go_to(&mut self, action: Action, q: [f64; DOF]) -> LeafStatus {
+        if self.script.is_none() && self.at(&q, 0.01) {
+            return LeafStatus::Success;
+        }
+        self.run(action, |_| Ok(VecDeque::from([Step::Joint(q)])))
+    }
+}
+
+/// Where the TCP grasps a block above its bottom: high enough that the finger tips (0.009 m
+/// past the TCP) clear the surface below by 4 mm, and no higher than the block's middle
+/// would need.
+pub fn grasp_height(spec: &Block) -> f64 {
+    let tip = panda::FINGER_PAD[2] + panda::FINGER_ORIGIN[2] - panda::TCP_OFFSET;
+    (spec.size[2] / 2.0).max(tip + 0.004).min(spec.size[2])
+}
+
+/// The width across which the fingers close on a block.
+pub fn grip_width(spec: &Block) -> f64 {
+    match spec.shape {
+        BlockShape::Brick | BlockShape::Cube => spec.size[1],
+        BlockShape::Cylinder => spec.size[0],
+    }
+}
+
+impl<A: Arm> Skills for RobotSkills<A> {
+    fn check(&mut self, c: Condition, bb: &Blackboard) -> bool {
+        match c {
+            Condition::HumanNear => bb.human_near,
+            Condition::HasDueTask => bb.current().is_some(),
+        }
+    }
+
+    fn act(&mut self, a: Action, bb: &mut Blackboard, dt: f64) -> LeafStatus {
+        match a {
+            Action::Evade => {
+                let safe = self.config.safe;
+                match self.go_to(Action::Evade, safe) {
+                    // Hold there while the human stays.
+                    LeafStatus::Success => LeafStatus::Running,
+                    other => other,
+                }
+            }
+            Action::Pick => self.pick(bb),
+            Action::Transport => self.transport(bb),
+            Action::WaitForArea => {
+                if self.scene.area_free {
+                    LeafStatus::Success
+                } else {
+                    LeafStatus::Running
+                }
+            }
+            Action::Place => self.place(bb),
+            Action::Retreat => self.retreat(bb),
+            Action::FinishTask => self.finish(bb, dt),
+            Action::GoHome => {
+                let home = self.config.home;
+                self.go_to(Action::GoHome, home)
+            }
+        }
+    }
+
+    fn halt(&mut self, a: Action, _bb: &mut Blackboard) {
+        if self.script.as_ref().is_some_and(|(s, _)| *s == a) {
+            self.arm.stop();
+            self.script = None;
+            self.issued = false;
+        }
+    }
+}
