@@ -10,6 +10,7 @@ use crate::{bench, gantt, task};
 
 mod simulate;
 mod study;
+mod twin;
 
 /// Exit code for unusable input (bad task file, bad arguments).
 pub const EXIT_BAD_INPUT: u8 = 2;
@@ -98,6 +99,20 @@ pub enum Command {
     /// Run the paper's simulation study (or part K/N of it) in parallel; write episodes.csv,
     /// summary.csv and boxplot.png. A rerun skips episodes already in DIR/episodes.csv.
     Study(StudyArgs),
+    /// Run an episode in the physics twin: the executive, the behavior tree and the simulated
+    /// Panda at 1 kHz in the Rapier cell.
+    Run {
+        file: PathBuf,
+        /// The robot builds the job alone (every task must allow the robot).
+        #[arg(long)]
+        robot_only: bool,
+        /// Seeds the block start jitter and the IK restarts.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print one JSON object instead of the log and summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -107,6 +122,16 @@ pub enum Command {
 
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
+    /// Robot-only episodes of the 1 kHz physics twin: real-time factor and step cost, and IK
+    /// solve times. Build with --release.
+    Twin {
+        #[arg(default_value = "tasks/bench16-robot.toml")]
+        file: PathBuf,
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        #[arg(long, default_value_t = 1000)]
+        ik_poses: usize,
+    },
     /// Solve the shipped cases and seeded random instances; print solve-time percentiles.
     Solver {
         /// Task files to solve as a first group (default: the shipped tasks/*.toml).
@@ -340,6 +365,20 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                 json,
             })
         }
+        Command::Run {
+            file,
+            robot_only,
+            seed,
+            json,
+        } => twin::run(&file, robot_only, seed, json),
+        Command::Bench {
+            what:
+                BenchCommand::Twin {
+                    file,
+                    runs,
+                    ik_poses,
+                },
+        } => twin::bench(&file, runs, ik_poses),
         Command::Bench {
             what:
                 BenchCommand::Solver {

@@ -1,0 +1,186 @@
+//! `tandem run` (an episode in the physics twin) and `tandem bench twin`.
+
+use std::path::Path;
+use std::time::Instant;
+
+use crate::robot::kinematics::{self, IkOptions};
+use crate::robot::panda;
+use crate::task;
+use crate::twin::{self, TwinConfig, TwinReport};
+
+use super::CliError;
+
+impl From<twin::TwinError> for CliError {
+    fn from(e: twin::TwinError) -> Self {
+        match e {
+            twin::TwinError::NotRobotOnly(_) | twin::TwinError::NoRobot => {
+                CliError::bad_input(e.to_string())
+            }
+            other => CliError {
+                code: 1,
+                message: other.to_string(),
+            },
+        }
+    }
+}
+
+/// `tandem run FILE --robot-only`.
+pub fn run(file: &Path, robot_only: bool, seed: u64, json: bool) -> Result<(), CliError> {
+    if !robot_only {
+        return Err(CliError::bad_input(
+            "the collaborative episode needs the human in the twin, which is not built yet; \
+             run a robot-only episode with --robot-only (for example tasks/wall-robot.toml)",
+        ));
+    }
+    let set = task::load(file)?;
+    let config = TwinConfig {
+        seed,
+        ..TwinConfig::default()
+    };
+    let report = twin::run_robot_only(&set, &config)?;
+    if json {
+        let value =
+            serde_json::to_value(&report).map_err(|e| CliError::bad_input(e.to_string()))?;
+        println!("{value}");
+    } else {
+        print!("{}", describe(&set.name, &report));
+    }
+    if report.timed_out || report.tasks_done < report.tasks_total {
+        return Err(CliError {
+            code: 1,
+            message: format!(
+                "the episode ended with {} of {} tasks done{}",
+                report.tasks_done,
+                report.tasks_total,
+                if report.timed_out {
+                    " (time limit)"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn describe(name: &str, r: &TwinReport) -> String {
+    let mut out = String::new();
+    for line in &r.log {
+        out.push_str(line);
+        out.push('\n');
+    }
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} s"));
+    out.push_str(&format!(
+        "\n{name}: robot-only episode\n\
+         makespan            {} (first plan {})\n\
+         tasks done          {} of {}\n\
+         blocks at goal      {} (off the table: {}); worst error {:.1} mm, {:.2} deg\n\
+         grasp retries       {} (place retries {})\n\
+         joint-limit use     {:.3} (position {:.3}, velocity {:.3}, torque {:.3})\n\
+         re-plans            {}, rejections {}, undos {}\n\
+         real-time factor    {:.1}x ({:.1} s simulated in {:.2} s)\n",
+        opt(r.makespan_s),
+        opt(r.planned_makespan_s),
+        r.tasks_done,
+        r.tasks_total,
+        r.blocks_at_goal,
+        r.blocks_off_table,
+        r.worst_goal_distance_m * 1000.0,
+        r.worst_goal_angle_deg,
+        r.grasp_retries,
+        r.place_retries,
+        r.max_joint_limit_use,
+        r.joint_position_use,
+        r.joint_velocity_use,
+        r.joint_torque_use,
+        r.replans,
+        r.rejections,
+        r.undos,
+        r.real_time_factor,
+        r.sim_time_s,
+        r.wall_s,
+    ));
+    if !r.faults.is_empty() {
+        out.push_str(&format!("faults              {}\n", r.faults.join("; ")));
+    }
+    out
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// `tandem bench twin`: the 1 kHz cell's real-time factor, and IK solve times.
+pub fn bench(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> {
+    let set = task::load(file)?;
+    let mut rtf = Vec::new();
+    let mut step_us = Vec::new();
+    let mut rows = Vec::new();
+    for seed in 0..runs as u64 {
+        let config = TwinConfig {
+            seed,
+            ..TwinConfig::default()
+        };
+        let r = twin::run_robot_only(&set, &config)?;
+        eprintln!(
+            "seed {seed}: {:.1}x real time, {} of {} done",
+            r.real_time_factor, r.tasks_done, r.tasks_total
+        );
+        step_us.push(r.wall_s / (r.sim_time_s / config.dt) * 1e6);
+        rtf.push(r.real_time_factor);
+        rows.push(r);
+    }
+    let mut arm = kinematics::Arm::panda();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(7);
+    let stats = kinematics::measure_ik(&mut arm, ik_poses, &mut rng, &IkOptions::default());
+    let started = Instant::now();
+    let mut fk = 0usize;
+    while started.elapsed().as_millis() < 200 {
+        let _ = arm.fk(&panda::Q_READY);
+        fk += 1;
+    }
+    let fk_us = started.elapsed().as_secs_f64() / fk as f64 * 1e6;
+    println!(
+        "twin bench: {} ({} blocks), 1 kHz physics and control, {} runs, release build expected",
+        set.name,
+        set.blocks.len(),
+        runs
+    );
+    println!("| measure | median | min | max |");
+    println!("|---|---|---|---|");
+    let row = |name: &str, v: &[f64]| {
+        let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "| {name} | {:.2} | {:.2} | {:.2} |",
+            median(v.to_vec()),
+            min,
+            max
+        );
+    };
+    row("real-time factor (x)", &rtf);
+    row("wall time per 1 ms step (us)", &step_us);
+    let makespans: Vec<f64> = rows.iter().filter_map(|r| r.makespan_s).collect();
+    row("makespan (s)", &makespans);
+    let limit_use: Vec<f64> = rows.iter().map(|r| r.max_joint_limit_use).collect();
+    row("max joint-limit use", &limit_use);
+    println!(
+        "| IK solve (ms), {} random reachable poses | {:.3} | - | {:.3} (p90 {:.3}) |",
+        ik_poses, stats.median_ms, stats.max_ms, stats.p90_ms
+    );
+    println!(
+        "| IK success | {:.1} % | | |",
+        100.0 * stats.successes as f64 / stats.poses.max(1) as f64
+    );
+    println!("| FK, flange and TCP (us) | {fk_us:.2} | | |");
+    Ok(())
+}
