@@ -107,17 +107,10 @@ impl Observer {
         for task in 0..self.seen.len() {
             let block = self.blocks[task];
             match (self.seen[task], block) {
-                (Seen::In(Phase::Completion), Some(b)) if self.block_at_goal(cell, b) => {
-                    self.seen[task] = Seen::Done;
-                    out.push(Timed {
-                        time: now,
-                        event: Event::Completed {
-                            task,
-                            agent: self.agent[task].unwrap_or(agent),
-                        },
-                    });
-                }
-                (Seen::In(Phase::Completion), None) => {
+                // A task without a block is complete once its completion phase is seen.
+                (Seen::In(Phase::Completion), _)
+                    if block.is_none_or(|b| self.block_at_goal(cell, b)) =>
+                {
                     self.seen[task] = Seen::Done;
                     out.push(Timed {
                         time: now,
