@@ -66,10 +66,11 @@ fn a_collaborative_file_is_refused_for_a_robot_only_run() {
     assert!(err.to_string().contains("t02"), "{err}");
 }
 
-/// The issue's bar, not met yet: the whole wall in 20 seeds. Placing a brick next to laid
-/// ones still knocks them off their goals (each is then undone and laid again), and the
-/// episodes run into the time limit. Run with
-/// `cargo test --release --test twin -- --ignored`.
+/// The issue's bar: the whole robot-only wall in 20 seeds (start poses jittered by up to 4 mm
+/// and 4°), every block at rest within 5 mm and 5° of its goal, none off the table, and no
+/// joint past its position, velocity or torque limit. About 2 minutes in release, so it is
+/// ignored by `cargo test`; `.ci/run` runs it with
+/// `cargo test --release --test twin -- --include-ignored`.
 #[test]
 #[ignore]
 fn twenty_seeds_of_the_robot_only_wall() {
@@ -77,8 +78,17 @@ fn twenty_seeds_of_the_robot_only_wall() {
     for seed in 0..20 {
         let r = episode(&set, seed);
         eprintln!(
-            "seed {seed}: makespan {:?} s, retries {}, limit use {:.3}, {:.1}x real time",
-            r.makespan_s, r.grasp_retries, r.max_joint_limit_use, r.real_time_factor
+            "seed {seed}: makespan {:?} s, grasp retries {}, place retries {}, limit use q {:.3} \
+             dq {:.3} tau {:.3}, worst {:.1} mm {:.2} deg, {:.1}x real time",
+            r.makespan_s,
+            r.grasp_retries,
+            r.place_retries,
+            r.joint_position_use,
+            r.joint_velocity_use,
+            r.joint_torque_use,
+            r.worst_goal_distance_m * 1e3,
+            r.worst_goal_angle_deg,
+            r.real_time_factor
         );
         assert_built(&r, seed);
         assert_eq!(r.blocks_at_goal, r.tasks_total, "seed {seed}: {r:#?}");

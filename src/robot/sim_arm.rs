@@ -183,6 +183,21 @@ impl SimArm {
             );
         }
         self.servo_gripper(cell, dt);
+        self.weld_grasp(cell);
+    }
+
+    /// Keeps the cell's grasp weld in step with the gripper: engaged while a grasp holds and
+    /// both pads touch the block, released as soon as the hand opens or the grasp is lost.
+    fn weld_grasp(&mut self, cell: &mut Cell) {
+        let grasping = matches!(self.gripper_mode, GripperMode::Grasp { .. })
+            && self.gripper.status == GripperStatus::Holding;
+        if !grasping {
+            cell.release_from_hand();
+        } else if cell.attached().is_none()
+            && let Some(block) = cell.block_between_fingers()
+        {
+            cell.attach_to_hand(block);
+        }
     }
 
     fn servo_gripper(&mut self, cell: &mut Cell, dt: f64) {

@@ -195,6 +195,7 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
             skills.arm.stop();
             break;
         }
+        skills.advance_clock(config.dt);
         tree.tick(&mut skills, &mut bb, config.dt);
         skills.arm.servo(&mut cell);
         cell.step();

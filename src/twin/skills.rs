@@ -134,6 +134,10 @@ pub struct RobotSkills<A: Arm> {
     pub working: Option<TaskIdx>,
     pub stats: SkillStats,
     settle: f64,
+    /// The skills' clock (s), advanced by [`RobotSkills::advance_clock`] every control cycle.
+    clock: f64,
+    /// No new plan before this time, after a planning failure.
+    replan_at: f64,
 }
 
 impl<A: Arm> RobotSkills<A> {
@@ -161,7 +165,14 @@ impl<A: Arm> RobotSkills<A> {
             working: None,
             stats: SkillStats::default(),
             settle: 0.0,
+            clock: 0.0,
+            replan_at: 0.0,
         }
+    }
+
+    /// One control cycle has passed.
+    pub fn advance_clock(&mut self, dt: f64) {
+        self.clock += dt;
     }
 
     pub fn progress(&self) -> Option<(TaskIdx, Stage)> {
@@ -244,17 +255,39 @@ impl<A: Arm> RobotSkills<A> {
         )
     }
 
-    /// IK for the grasp pose, trying both hand yaws a symmetric block allows, and keeping the
-    /// one nearest the current joints.
+    /// IK for the candidate TCP poses (the hand yaws a symmetric block allows). Each is
+    /// solved from the current joints and from home, then from random starts; of the
+    /// solutions that keep clear of the joint limits, the one nearest the current joints wins.
+    /// A solution at a limit leaves the servo no room and gives wild joint-space paths.
     fn solve(&mut self, candidates: &[Pose]) -> Result<(Pose, [f64; DOF]), SkillError> {
         let q_now = self.arm.joint_state().q;
+        let home = self.config.home;
+        let seeded = IkOptions {
+            attempts: 1,
+            ..self.ik.clone()
+        };
         let mut best: Option<(f64, Pose, [f64; DOF])> = None;
+        let consider = |q: &[f64], target: &Pose, best: &mut Option<(f64, Pose, [f64; DOF])>| {
+            let q: [f64; DOF] = std::array::from_fn(|j| q[j]);
+            if !plausible(&q, target) {
+                return;
+            }
+            let cost: f64 = (0..DOF).map(|j| (q[j] - q_now[j]).abs()).sum();
+            if best.as_ref().is_none_or(|b| cost < b.0) {
+                *best = Some((cost, *target, q));
+            }
+        };
         for target in candidates {
-            if let Ok(sol) = self.kin.ik(target, Some(&q_now), &mut self.rng, &self.ik) {
-                let q: [f64; DOF] = std::array::from_fn(|j| sol.q[j]);
-                let cost: f64 = (0..DOF).map(|j| (q[j] - q_now[j]).abs()).sum();
-                if best.as_ref().is_none_or(|b| cost < b.0) {
-                    best = Some((cost, *target, q));
+            for seed in [q_now, home, facing(&home, target)] {
+                if let Ok(sol) = self.kin.ik(target, Some(&seed), &mut self.rng, &seeded) {
+                    consider(&sol.q, target, &mut best);
+                }
+            }
+        }
+        if best.is_none() {
+            for target in candidates {
+                if let Ok(sol) = self.kin.ik(target, None, &mut self.rng, &self.ik) {
+                    consider(&sol.q, target, &mut best);
                 }
             }
         }
@@ -264,6 +297,100 @@ impl<A: Arm> RobotSkills<A> {
                 candidates[0].translation.vector.as_slice()
             ))
         })
+    }
+
+    /// For candidate low poses (a grasp, or a placement), the pose `rise` above one of them
+    /// and its joints, such that the straight line from there down to it can be followed
+    /// within the joint limits. The low pose is solved first, and the pose above from its
+    /// joints, so both lie on one IK branch; the candidate nearest the current joints wins.
+    fn solve_descent(
+        &mut self,
+        lows: &[Pose],
+        rise: f64,
+    ) -> Result<(Pose, [f64; DOF], Pose), SkillError> {
+        let q_now = self.arm.joint_state().q;
+        let seeded = IkOptions {
+            attempts: 1,
+            ..self.ik.clone()
+        };
+        let mut best: Option<(f64, Pose, [f64; DOF], Pose)> = None;
+        for low in lows {
+            // The best-placed branch first; if its descent fails, other branches from
+            // random starts.
+            let mut branches: Vec<[f64; DOF]> = Vec::new();
+            if let Ok((_, q)) = self.solve(std::slice::from_ref(low)) {
+                branches.push(q);
+            }
+            for attempt in 0..=DESCENT_BRANCHES {
+                if attempt > 0 {
+                    match self.kin.ik(low, None, &mut self.rng, &self.ik) {
+                        Ok(sol) => branches.push(std::array::from_fn(|j| sol.q[j])),
+                        Err(_) => continue,
+                    }
+                }
+                let Some(&q_low) = branches.last() else {
+                    continue;
+                };
+                if !plausible(&q_low, low) {
+                    continue;
+                }
+                let above = Self::raised(low, rise);
+                let Ok(sol) = self.kin.ik(&above, Some(&q_low), &mut self.rng, &seeded) else {
+                    continue;
+                };
+                let q_above: [f64; DOF] = std::array::from_fn(|j| sol.q[j]);
+                if !plausible(&q_above, &above) {
+                    continue;
+                }
+                let line = motion::cartesian_line(
+                    &mut self.kin,
+                    q_above,
+                    low,
+                    &self.limits,
+                    self.dt,
+                    &mut self.rng,
+                );
+                if line.is_err() {
+                    continue;
+                }
+                let cost: f64 = (0..DOF).map(|j| (q_above[j] - q_now[j]).abs()).sum();
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    best = Some((cost, above, q_above, *low));
+                }
+                break;
+            }
+        }
+        best.map(|(_, a, q, l)| (a, q, l)).ok_or_else(|| {
+            SkillError::Ik(format!(
+                "no descent to {:.3?}",
+                lows.first()
+                    .map(|p| p.translation.vector.as_slice().to_vec())
+            ))
+        })
+    }
+
+    /// Joint moves from `from` to `to`. A straight joint-space path can sweep the hand low
+    /// across the table between two poses high above it; such a path goes via home instead.
+    fn transit(&mut self, from: [f64; DOF], to: [f64; DOF]) -> Vec<Step> {
+        let dips = |kin: &mut kinematics::Arm, a: [f64; DOF], b: [f64; DOF]| {
+            let z = |kin: &mut kinematics::Arm, q: &[f64; DOF]| {
+                kin.fk_unchecked(q)
+                    .map(|p| p.tcp.translation.z)
+                    .unwrap_or(f64::NEG_INFINITY)
+            };
+            let floor = z(kin, &a).min(z(kin, &b)) - TRANSIT_DIP;
+            (1..TRANSIT_SAMPLES).any(|i| {
+                let s = i as f64 / TRANSIT_SAMPLES as f64;
+                let q: [f64; DOF] = std::array::from_fn(|j| a[j] + s * (b[j] - a[j]));
+                z(kin, &q) < floor
+            })
+        };
+        let home = self.config.home;
+        if dips(&mut self.kin, from, to) {
+            vec![Step::Joint(home), Step::Joint(to)]
+        } else {
+            vec![Step::Joint(to)]
+        }
     }
 
     fn yaws(spec: &Block) -> Vec<f64> {
@@ -279,29 +406,63 @@ impl<A: Arm> RobotSkills<A> {
         let (pose, _) = self.scene.blocks[block];
         let grasps: Vec<Pose> = Self::yaws(&spec)
             .into_iter()
-            .map(|y| Self::raised(&Self::grasp_pose(&spec, &pose, y), self.config.approach))
+            .map(|y| Self::grasp_pose(&spec, &pose, y))
             .collect();
-        let (above, q_above) = self.solve(&grasps)?;
-        let grasp = Self::raised(&above, -self.config.approach);
+        let (above, q_above, grasp) = self.solve_descent(&grasps, self.config.approach)?;
         let width = grip_width(&spec);
-        Ok(VecDeque::from([
-            Step::Open((width + 0.03).min(2.0 * panda::FINGER_TRAVEL)),
-            Step::Joint(q_above),
+        let q_now = self.arm.joint_state().q;
+        let mut steps =
+            VecDeque::from([Step::Open((width + 0.03).min(2.0 * panda::FINGER_TRAVEL))]);
+        steps.extend(self.transit(q_now, q_above));
+        steps.extend([
             Step::Line(grasp),
             Step::Grasp(width),
             Step::Wait(0.1),
             Step::Line(above),
-        ]))
+        ]);
+        Ok(steps)
     }
 
-    fn place_targets(&self, block: usize) -> Vec<Pose> {
-        let spec = &self.blocks[block];
+    /// TCP poses that put `block` on its goal, one per hand yaw the block's symmetry allows.
+    ///
+    /// While the block is held, the targets correct for where it sits in the hand, as the
+    /// camera sees it: a grasp is seldom centred, and the placement must be exact to 5 mm
+    /// and 5°. Only the offset in the table plane, the height and the yaw are corrected; the
+    /// TCP stays pointing down.
+    fn place_targets(&mut self, block: usize) -> Vec<Pose> {
+        let spec = self.blocks[block].clone();
         let goal = crate::world::convert::pose_from_xyz_yaw(spec.goal);
         // Release a millimetre above the goal so that the block settles onto it.
         let goal = Self::raised(&goal, 0.001);
-        Self::yaws(spec)
+        let nominal: Vec<Pose> = Self::yaws(&spec)
             .into_iter()
-            .map(|y| Self::grasp_pose(spec, &goal, y))
+            .map(|y| Self::grasp_pose(&spec, &goal, y))
+            .collect();
+        if !self.holding() {
+            return nominal;
+        }
+        let tcp = self.tcp();
+        let (block_pose, _) = self.scene.blocks[block];
+        let (_, _, tcp_yaw) = tcp.rotation.euler_angles();
+        let (_, _, block_yaw) = block_pose.rotation.euler_angles();
+        // The block in the hand: offset in the TCP's yaw frame, height, and yaw.
+        let d = block_pose.translation.vector - tcp.translation.vector;
+        let unyaw = na::Rotation3::from_axis_angle(&na::Vector3::z_axis(), -tcp_yaw);
+        let offset = unyaw * na::Vector3::new(d.x, d.y, 0.0);
+        let dyaw = block_yaw - tcp_yaw;
+        let (_, _, goal_yaw) = goal.rotation.euler_angles();
+        Self::yaws(&spec)
+            .into_iter()
+            .map(|y| {
+                let yaw = goal_yaw + y - dyaw;
+                let turn = na::Rotation3::from_axis_angle(&na::Vector3::z_axis(), yaw);
+                let xy = goal.translation.vector - turn * offset;
+                Pose::from_parts(
+                    na::Translation3::new(xy.x, xy.y, goal.translation.z - d.z),
+                    na::UnitQuaternion::from_euler_angles(0.0, 0.0, yaw)
+                        * na::UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+                )
+            })
             .collect()
     }
 
@@ -317,6 +478,10 @@ impl<A: Arm> RobotSkills<A> {
         plan: impl FnOnce(&mut Self) -> Result<VecDeque<Step>, SkillError>,
     ) -> LeafStatus {
         if self.script.as_ref().is_none_or(|(a, _)| *a != action) {
+            if self.clock < self.replan_at {
+                // A plan just failed: the scene has not changed enough to try again yet.
+                return LeafStatus::Failure;
+            }
             match plan(self) {
                 Ok(steps) => {
                     self.script = Some((action, steps));
@@ -324,6 +489,7 @@ impl<A: Arm> RobotSkills<A> {
                 }
                 Err(_) => {
                     self.stats.planning_failures += 1;
+                    self.replan_at = self.clock + REPLAN_DELAY;
                     return LeafStatus::Failure;
                 }
             }
@@ -347,6 +513,7 @@ impl<A: Arm> RobotSkills<A> {
                     if other == LeafStatus::Failure {
                         self.script = None;
                         self.issued = false;
+                        self.replan_at = self.clock + REPLAN_DELAY;
                     }
                     return other;
                 }
@@ -476,13 +643,14 @@ impl<A: Arm> RobotSkills<A> {
             return LeafStatus::Success;
         };
         let status = self.run(Action::Transport, |s| {
-            let targets: Vec<Pose> = s
-                .place_targets(block)
-                .iter()
-                .map(|p| s.above_area(p))
-                .collect();
-            let (_, q) = s.solve(&targets)?;
-            Ok(VecDeque::from([Step::Joint(q)]))
+            let targets = s.place_targets(block);
+            let rise = targets
+                .first()
+                .map(|p| s.above_area(p).translation.z - p.translation.z)
+                .unwrap_or(s.config.above_area);
+            let (_, q, _) = s.solve_descent(&targets, rise)?;
+            let q_now = s.arm.joint_state().q;
+            Ok(VecDeque::from(s.transit(q_now, q)))
         });
         if status == LeafStatus::Success {
             self.progress = Some((task, Stage::Above));
@@ -587,6 +755,62 @@ impl<A: Arm> RobotSkills<A> {
         }
         self.run(action, |_| Ok(VecDeque::from([Step::Joint(q)])))
     }
+}
+
+/// Solutions closer than this to a joint limit (rad or m) are not used.
+const LIMIT_MARGIN: f64 = 0.05;
+/// A joint-space transit may dip this far below its lower end before it goes via home (m).
+const TRANSIT_DIP: f64 = 0.02;
+const TRANSIT_SAMPLES: usize = 40;
+/// Random IK branches tried for a descent when the nearest branch's line fails.
+const DESCENT_BRANCHES: usize = 4;
+/// After a planning failure, the skill waits this long before planning again (s).
+const REPLAN_DELAY: f64 = 0.5;
+
+/// How far the base joint may turn away from the target's azimuth (rad). Over a table, an arm
+/// that faces away from its target reaches it over its own base, sweeping its links
+/// through the cell.
+const AZIMUTH_SLACK: f64 = 1.2;
+
+/// Joints usable for a table-top reach of `target`: clear of the limits and facing it.
+fn plausible(q: &[f64; DOF], target: &Pose) -> bool {
+    let t = target.translation.vector;
+    let azimuth = t.y.atan2(t.x);
+    let off = (q[0] - azimuth + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    limit_margin(q) >= LIMIT_MARGIN && off.abs() <= AZIMUTH_SLACK
+}
+
+/// `home` turned at the base to face `target`, with the wrist turned to keep the hand's yaw:
+/// an IK start on the branch a table-top reach wants.
+fn facing(home: &[f64; DOF], target: &Pose) -> [f64; DOF] {
+    let t = target.translation.vector;
+    let azimuth = t.y.atan2(t.x);
+    let (_, _, yaw) = target.rotation.euler_angles();
+    let mut q = *home;
+    q[0] = azimuth.clamp(panda::LIMITS[0].q_min + 0.1, panda::LIMITS[0].q_max - 0.1);
+    // With the TCP pointing down, turning J1 by a turns the hand's yaw by a and J7 by b turns
+    // it by -b; wrap the needed J7 into its range by the hand's half-turn symmetry.
+    let mut q7 = home[6] + q[0] - yaw;
+    let l = &panda::LIMITS[6];
+    while q7 > l.q_max {
+        q7 -= std::f64::consts::PI;
+    }
+    while q7 < l.q_min {
+        q7 += std::f64::consts::PI;
+    }
+    q[6] = q7;
+    q
+}
+
+/// The smallest distance of any joint to its limits.
+pub fn limit_margin(q: &[f64; DOF]) -> f64 {
+    (0..DOF)
+        .map(|j| {
+            let l = &panda::LIMITS[j];
+            (q[j] - l.q_min).min(l.q_max - q[j])
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Where the TCP grasps a block above its bottom: high enough that the finger tips (0.009 m

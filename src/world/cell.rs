@@ -14,6 +14,8 @@ use crate::task::{Block, BlockShape, TaskSet};
 
 /// PLA, g/cm³ = 1000 kg/m³ per unit.
 pub const PLA_DENSITY: f64 = 1240.0;
+/// The cell's typical object size (m), for rapier's tolerances: the size of a brick.
+pub const LENGTH_UNIT: f64 = 0.02;
 /// PLA on PLA and on the plate's coating; the finger pads are rubber-tipped (1.0).
 pub const BLOCK_FRICTION: f64 = 0.6;
 pub const TABLE_FRICTION: f64 = 0.5;
@@ -121,6 +123,8 @@ pub struct Cell {
     /// Simulated seconds since the start.
     pub time: f64,
     pub dt: f64,
+    /// The block welded to the hand while both fingers press it, and the weld.
+    grasped: Option<(usize, ImpulseJointHandle)>,
 }
 
 impl Cell {
@@ -140,6 +144,10 @@ impl Cell {
         // substep (most of a step's cost), so the solver iterates within the one substep
         // instead. Measured in `tandem bench twin`.
         params.num_solver_iterations = 1;
+        // Rapier's tolerances scale with its length unit, 1 m by default: 5 mm of allowed
+        // penetration and 20 mm of speculative contact margin. Our blocks are 2-6 cm, placed
+        // 2 mm apart, so a descending brick's margin reached its neighbour and tipped it.
+        params.length_unit = LENGTH_UNIT as Real;
         params.num_internal_pgs_iterations = 4;
         let robot = RobotBody::insert(model, Pose::IDENTITY, &mut physics)?;
         let table = Self::insert_table(&mut physics, &layout);
@@ -155,6 +163,7 @@ impl Cell {
             table,
             time: 0.0,
             dt,
+            grasped: None,
         })
     }
 
@@ -219,8 +228,8 @@ impl Cell {
         let body = physics.bodies.insert(
             RigidBodyBuilder::dynamic()
                 .pose(pose)
-                // Small blocks between stiff fingers: CCD keeps a fast-moving block from
-                // tunnelling through a finger pad or the plate.
+                // No CCD: at 1 kHz and the arm's speeds a block moves well under its own size
+                // per step, and CCD's extra pass cost more than the blocks themselves.
                 .ccd_enabled(false),
         );
         let PhysicsWorld {
@@ -232,6 +241,78 @@ impl Cell {
             body,
             collider,
         })
+    }
+
+    /// The block that both finger pads touch now, if any.
+    pub fn block_between_fingers(&self) -> Option<usize> {
+        let pads = |link: &str| -> Vec<ColliderHandle> {
+            self.robot
+                .colliders
+                .iter()
+                .filter(|(n, _)| n == link)
+                .map(|(_, c)| *c)
+                .collect()
+        };
+        let (left, right) = (
+            pads(crate::robot::panda::LEFT_FINGER_LINK),
+            pads(crate::robot::panda::RIGHT_FINGER_LINK),
+        );
+        let touches = |pads: &[ColliderHandle], block: ColliderHandle| {
+            pads.iter().any(|p| {
+                self.physics
+                    .narrow_phase
+                    .contact_pair(*p, block)
+                    .is_some_and(|pair| pair.has_any_active_contact())
+            })
+        };
+        self.blocks
+            .iter()
+            .position(|b| touches(&left, b.collider) && touches(&right, b.collider))
+    }
+
+    /// Welds `block` to the hand where it is now. The issue allows this to keep a grasp
+    /// stable: the arm engages it only while both fingers press the block, and opening the
+    /// hand releases it. Without it, the soft contacts let a held brick turn by several
+    /// degrees in transport.
+    pub fn attach_to_hand(&mut self, block: usize) {
+        if self.grasped.is_some_and(|(b, _)| b == block) {
+            return;
+        }
+        self.release_from_hand();
+        let Some(b) = self.blocks.get(block) else {
+            return;
+        };
+        let Some(hand_body) = self.robot.body_of(crate::robot::panda::HAND_LINK) else {
+            return;
+        };
+        let (Some(hb), Some(bb)) = (
+            self.physics.bodies.get(hand_body),
+            self.physics.bodies.get(b.body),
+        ) else {
+            return;
+        };
+        // The weld holds the block at its current pose relative to the hand's body.
+        let frame1 = hb.position().inverse() * *bb.position();
+        let joint = FixedJointBuilder::new()
+            .local_frame1(frame1)
+            .local_frame2(Pose::IDENTITY)
+            .contacts_enabled(true);
+        let h = self
+            .physics
+            .impulse_joints
+            .insert(hand_body, b.body, joint, true);
+        self.grasped = Some((block, h));
+    }
+
+    pub fn release_from_hand(&mut self) {
+        if let Some((_, h)) = self.grasped.take() {
+            self.physics.impulse_joints.remove(h, true);
+        }
+    }
+
+    /// The block welded to the hand, if any.
+    pub fn attached(&self) -> Option<usize> {
+        self.grasped.map(|(b, _)| b)
     }
 
     /// One physics step of `dt`.

@@ -4,6 +4,7 @@
 
 pub mod cell;
 pub mod convert;
+pub mod lump;
 pub mod robot;
 
 pub use cell::{BlockBody, Cell, CellError, CellLayout, Zone, goal_error};

@@ -11,6 +11,8 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use crate::robot::kinematics::RobotModel;
+use crate::world::convert;
+use crate::world::lump::lump_fixed_joints;
 
 /// Collision group of the robot's links; blocks and the table collide with it, the robot's
 /// links do not collide with each other (the planner keeps them apart, as on the real arm).
@@ -44,7 +46,10 @@ pub struct JointSlot {
 #[derive(Debug)]
 pub struct RobotBody {
     joints: HashMap<String, JointSlot>,
+    /// One rigid body per moving part (fixed joints are lumped into their parent).
     links: HashMap<String, RigidBodyHandle>,
+    /// Every URDF link, lumped or not: the body that carries it and its pose on that body.
+    frames: HashMap<String, (RigidBodyHandle, Pose)>,
     /// Every collider of the robot with the link it belongs to.
     pub colliders: Vec<(String, ColliderHandle)>,
     root: MultibodyJointHandle,
@@ -76,19 +81,20 @@ impl RobotBody {
                 )),
             ..UrdfLoaderOptions::default()
         };
+        let lumped = lump_fixed_joints(&model.robot);
         // Mesh filenames in a `RobotModel` are already absolute paths (it resolved
         // package:// itself), and joining an absolute path onto "/" leaves it unchanged.
-        let urdf = UrdfRobot::from_robot(&model.robot, options, Path::new("/"));
+        let urdf = UrdfRobot::from_robot(&lumped.robot, options, Path::new("/"));
         let link_names: Vec<String> = urdf
             .links
             .iter()
-            .map(|l| model.robot.links[l.urdf_link_index].name.clone())
+            .map(|l| lumped.robot.links[l.urdf_link_index].name.clone())
             .collect();
         let joint_names: Vec<(String, urdf_rs::JointType)> = urdf
             .joints
             .iter()
             .map(|j| {
-                let joint = &model.robot.joints[j.urdf_joint_index];
+                let joint = &lumped.robot.joints[j.urdf_joint_index];
                 (joint.name.clone(), joint.joint_type.clone())
             })
             .collect();
@@ -104,6 +110,14 @@ impl RobotBody {
             links.insert(name.clone(), link.body);
             colliders.extend(link.colliders.iter().map(|c| (name.clone(), c.handle)));
         }
+        let frames = lumped
+            .frames
+            .iter()
+            .filter_map(|(name, (owner, offset))| {
+                let body = *links.get(owner)?;
+                Some((name.clone(), (body, convert::pose_to_physics(offset))))
+            })
+            .collect();
         let mut joints = HashMap::new();
         let mut root = None;
         for ((name, kind), handle) in joint_names.iter().zip(&handles.joints) {
@@ -131,6 +145,7 @@ impl RobotBody {
         Ok(RobotBody {
             joints,
             links,
+            frames,
             colliders,
             root,
         })
@@ -145,6 +160,7 @@ impl RobotBody {
         Ok(slot)
     }
 
+    /// The body of a link that was not lumped into its parent.
     pub fn link(&self, name: &str) -> Result<RigidBodyHandle, RobotBodyError> {
         self.links
             .get(name)
@@ -152,7 +168,7 @@ impl RobotBody {
             .ok_or_else(|| RobotBodyError::MissingLink(name.to_string()))
     }
 
-    /// Every link with its body.
+    /// Every rigid body of the robot, named after its (kept) link.
     pub fn links(&self) -> impl Iterator<Item = (&str, RigidBodyHandle)> {
         self.links.iter().map(|(n, h)| (n.as_str(), *h))
     }
@@ -238,13 +254,21 @@ impl RobotBody {
         }
     }
 
-    /// The pose of a link's body in the world frame.
+    /// The body that carries a URDF link (itself, or the one it was lumped into).
+    pub fn body_of(&self, name: &str) -> Option<RigidBodyHandle> {
+        self.frames.get(name).map(|(h, _)| *h)
+    }
+
+    /// The pose of any URDF link's frame in the world frame, lumped links included.
     pub fn link_pose(&self, name: &str, world: &PhysicsWorld) -> Result<Pose, RobotBodyError> {
-        let h = self.link(name)?;
+        let (h, offset) = self
+            .frames
+            .get(name)
+            .ok_or_else(|| RobotBodyError::MissingLink(name.to_string()))?;
         Ok(world
             .bodies
-            .get(h)
-            .map(|b| *b.position())
+            .get(*h)
+            .map(|b| *b.position() * *offset)
             .unwrap_or_default())
     }
 }
