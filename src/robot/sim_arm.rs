@@ -13,6 +13,7 @@ use crate::robot::driver::{
 use crate::robot::panda::{self, DOF, LIMITS};
 use crate::world::Cell;
 use crate::world::robot::JointSlot;
+use rapier3d::prelude::{RigidBodyHandle, Vector as Vec3};
 
 /// Per-joint servo gains: stiffness (Nm/rad) and damping (Nm s/rad). Chosen so that the
 /// tracking error of a half-speed move stays well under a milliradian, while the servo's
@@ -93,6 +94,12 @@ pub struct SimArm {
     finger_target: f64,
     gripper: GripperState,
     limit_use: LimitUse,
+    /// The body of each arm link 1..=7 (joint j turns about link j+1's z).
+    joint_bodies: [RigidBodyHandle; DOF],
+    /// Every robot body with the number of arm joints that move it.
+    weights: Vec<(RigidBodyHandle, usize)>,
+    /// Gravity torques at the last sensed state.
+    gravity: [f64; DOF],
     /// Cycles in which a joint's servo demand hit its torque limit.
     pub saturated_cycles: u64,
 }
@@ -118,6 +125,22 @@ impl SimArm {
         let mut start: Vec<(JointSlot, f64)> = joints.iter().copied().zip(q0).collect();
         start.extend(fingers.iter().map(|f| (*f, open)));
         cell.robot.set_positions(&mut cell.physics, &start);
+        let mut joint_bodies = Vec::with_capacity(DOF);
+        for i in 1..=DOF {
+            joint_bodies.push(
+                cell.robot
+                    .link(&format!("panda_link{i}"))
+                    .map_err(|e| DriverError::Connection(e.to_string()))?,
+            );
+        }
+        let joint_bodies: [RigidBodyHandle; DOF] = joint_bodies
+            .try_into()
+            .map_err(|_| DriverError::Connection("the arm does not have 7 links".into()))?;
+        let weights = cell
+            .robot
+            .links()
+            .filter_map(|(name, h)| Some((h, link_order(name)?)))
+            .collect();
         let mut arm = SimArm {
             names,
             joints,
@@ -137,6 +160,9 @@ impl SimArm {
                 status: GripperStatus::Idle,
             },
             limit_use: LimitUse::default(),
+            joint_bodies,
+            weights,
+            gravity: [0.0; DOF],
             saturated_cycles: 0,
         };
         arm.sense(cell);
@@ -170,7 +196,8 @@ impl SimArm {
                 };
             }
         }
-        let gravity = self.gravity_torques(cell);
+        // The state has not changed since `sense`, nor has its gravity torque.
+        let gravity = self.gravity;
         let (q_t, dq_t) = self.target;
         for j in 0..DOF {
             let headroom = (LIMITS[j].tau - gravity[j].abs()).max(0.0);
@@ -231,21 +258,17 @@ impl SimArm {
         let mut tau = [0.0; DOF];
         let bodies = &cell.physics.bodies;
         // Joint j turns link j+1 and everything after it; the axis is link j+1's z.
-        let axes: Vec<Option<(rapier3d::glamx::Vec3, rapier3d::glamx::Vec3)>> = (1..=DOF)
-            .map(|i| {
-                let h = cell.robot.link(&format!("panda_link{i}")).ok()?;
-                let p = bodies.get(h)?.position();
-                Some((p.translation, p.rotation * rapier3d::glamx::Vec3::Z))
-            })
-            .collect();
-        for (name, handle) in cell.robot.links() {
+        let axes: [Option<(Vec3, Vec3)>; DOF] = std::array::from_fn(|j| {
+            let p = bodies.get(self.joint_bodies[j])?.position();
+            Some((p.translation, p.rotation * Vec3::Z))
+        });
+        for &(handle, moved_by) in &self.weights {
             let Some(rb) = bodies.get(handle) else {
                 continue;
             };
-            let Some(i) = link_order(name) else { continue };
             let weight = g * rb.mass();
             let com = rb.center_of_mass();
-            for (j, axis) in axes.iter().enumerate().take(i) {
+            for (j, axis) in axes.iter().enumerate().take(moved_by) {
                 if let Some((origin, z)) = axis {
                     tau[j] -= z.dot((com - *origin).cross(weight)) as f64;
                 }
@@ -257,6 +280,7 @@ impl SimArm {
     /// After the physics step: read the joints, check limits, settle or fault the motion.
     pub fn sense(&mut self, cell: &Cell) {
         let gravity = self.gravity_torques(cell);
+        self.gravity = gravity;
         for j in 0..DOF {
             let (q, dq) = cell.robot.read(self.joints[j], &cell.physics);
             let demand = KP[j] * (self.target.0[j] - q) + KD[j] * (self.target.1[j] - dq);

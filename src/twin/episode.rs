@@ -21,7 +21,7 @@ use crate::robot::driver::Stop as _;
 use crate::robot::kinematics::RobotModel;
 use crate::robot::sim_arm::{LimitUse, SimArm};
 use crate::task::{AgentIdx, TaskSet};
-use crate::world::{Cell, CellError, CellLayout, cell::ASSEMBLY_AREA};
+use crate::world::{Cell, CellError, CellLayout, cell::ASSEMBLY_AREA, convert};
 
 /// Settings of a twin episode.
 #[derive(Clone, Debug)]
@@ -170,8 +170,13 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
                 .collect(),
             area_free: true,
         };
-        let tcp = skills.tcp().translation.vector;
-        pending.extend(observer.observe(now, &cell, robot, skills.work(), [tcp.x, tcp.y, tcp.z]));
+        // The TCP as the physics has it (the observer watches the cell, not the plan).
+        let tcp = cell
+            .robot
+            .link_pose(crate::robot::panda::TCP_LINK, &cell.physics)
+            .map(|p| convert::vec_from_physics(p.translation))
+            .unwrap_or([0.0; 3]);
+        pending.extend(observer.observe(now, &cell, robot, skills.work(), tcp));
         if !pending.is_empty() || now >= next_update {
             let events = std::mem::take(&mut pending);
             let decision = executive.update(now, &events)?;
