@@ -31,7 +31,7 @@
     <collision>
       <origin xyz="0 0 0.07" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.075" length="0.14"/>
+        <capsule radius="0.075" length="0"/>
       </geometry>
     </collision>
     <collision>
@@ -64,7 +64,7 @@
     <collision>
       <origin xyz="0 0 -0.095" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.065" length="0.19"/>
+        <capsule radius="0.065" length="0.06"/>
       </geometry>
     </collision>
     <collision>
@@ -104,7 +104,7 @@
     <collision>
       <origin xyz="0 -0.1 0" rpy="1.5707963267948966 0 0"/>
       <geometry>
-        <cylinder radius="0.065" length="0.2"/>
+        <capsule radius="0.065" length="0.07"/>
       </geometry>
     </collision>
     <collision>
@@ -144,7 +144,7 @@
     <collision>
       <origin xyz="0 0 -0.075" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.06" length="0.15"/>
+        <capsule radius="0.06" length="0.03"/>
       </geometry>
     </collision>
     <collision>
@@ -184,13 +184,13 @@
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.06" length="0.12"/>
+        <capsule radius="0.06" length="0"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="-0.0825 0.05 0" rpy="1.5707963267948966 0 0"/>
       <geometry>
-        <cylinder radius="0.055" length="0.1"/>
+        <capsule radius="0.055" length="0"/>
       </geometry>
     </collision>
   </link>
@@ -224,7 +224,7 @@
     <collision>
       <origin xyz="0 0 -0.13" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.055" length="0.26"/>
+        <capsule radius="0.055" length="0.15000000000000002"/>
       </geometry>
     </collision>
     <collision>
@@ -264,13 +264,13 @@
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.055" length="0.12"/>
+        <capsule radius="0.055" length="0.009999999999999995"/>
       </geometry>
     </collision>
     <collision>
       <origin xyz="0.044 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry>
-        <cylinder radius="0.045" length="0.088"/>
+        <capsule radius="0.045" length="0"/>
       </geometry>
     </collision>
   </link>
@@ -297,7 +297,7 @@
     <collision>
       <origin xyz="0 0 0.05" rpy="0 0 0"/>
       <geometry>
-        <cylinder radius="0.045" length="0.12"/>
+        <capsule radius="0.045" length="0.03"/>
       </geometry>
     </collision>
   </link>

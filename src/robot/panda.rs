@@ -316,6 +316,24 @@ fn write_inertial(out: &mut String, i: &Inertial) {
 
 fn write_shape(out: &mut String, kind: &str, s: &Shape, material: Option<&str>) {
     let (xyz, rpy, geom) = match *s {
+        // A link's collision body is the capsule inscribed in its cylinder (same radius and
+        // axial extent, rounded ends). Rapier has closed-form capsule contacts, while a
+        // cylinder goes through GJK/EPA every step: with nine link shapes near blocks, that
+        // was a tenth of the physics step (`tandem bench twin`).
+        Shape::Cylinder {
+            radius,
+            length,
+            xyz,
+            rpy,
+        } if kind == "collision" => (
+            xyz,
+            rpy,
+            format!(
+                "<capsule radius=\"{}\" length=\"{}\"/>",
+                num(radius),
+                num((length - 2.0 * radius).max(0.0))
+            ),
+        ),
         Shape::Cylinder {
             radius,
             length,

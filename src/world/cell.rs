@@ -317,6 +317,7 @@ impl Cell {
 
     /// One physics step of `dt`.
     pub fn step(&mut self) {
+        self.robot.watch_limits(&mut self.physics);
         self.physics.step();
         self.time += self.dt;
     }

@@ -40,7 +40,13 @@ pub struct JointSlot {
     pub link: usize,
     /// The joint's free axis in rapier's joint frame (AngX for revolute, LinX for prismatic).
     pub axis: JointAxis,
+    /// Whether the URDF gave the joint limits (rapier then holds it in them).
+    pub limited: bool,
 }
+
+/// How close to a limit (rad or m) a joint's limit constraint is kept in the solver; well
+/// above the distance a joint covers in one step (2.6 rad/s * 1 ms).
+const LIMIT_WATCH: Real = 0.02;
 
 /// A robot inserted into a physics world.
 #[derive(Debug)]
@@ -128,16 +134,23 @@ impl RobotBody {
                 urdf_rs::JointType::Prismatic => JointAxis::LinX,
                 _ => continue,
             };
-            let (_, link) = world
+            let (mb, link) = world
                 .multibody_joints
                 .get(h)
                 .ok_or_else(|| RobotBodyError::Load(format!("joint `{name}` was not inserted")))?;
+            let limited = mb.link(link).is_some_and(|l| {
+                l.joint()
+                    .data
+                    .limit_axes
+                    .contains(JointAxesMask::from(axis))
+            });
             joints.insert(
                 name.clone(),
                 JointSlot {
                     handle: h,
                     link,
                     axis,
+                    limited,
                 },
             );
         }
@@ -226,6 +239,36 @@ impl RobotBody {
                 gains.1 as Real,
             );
             data.set_motor_max_force(slot.axis, max_force as Real);
+        }
+    }
+
+    /// Keeps rapier's limit constraint only on the joints within `LIMIT_WATCH` of a limit.
+    ///
+    /// Why: rapier builds a limit constraint for every limited axis every step, with an LU
+    /// solve against the multibody's mass matrix, even though its impulse is bounded to zero
+    /// while the joint is inside its range (and the motor's velocity clamp to the limits only
+    /// bites within `speed * dt` of one). Dropping it away from the limits leaves the
+    /// dynamics as they were and takes nine of the eighteen joint constraints off the solver.
+    pub fn watch_limits(&self, world: &mut PhysicsWorld) {
+        let mb = self.multibody_mut(world);
+        for slot in self.joints.values() {
+            let Some(link) = mb.link_mut(slot.link) else {
+                continue;
+            };
+            let axis = slot.axis as usize;
+            let q = link.joint().coords()[axis];
+            let data = &mut link.joint.data;
+            let limits = data.limits[axis];
+            let near = q < limits.min + LIMIT_WATCH || q > limits.max - LIMIT_WATCH;
+            let mask = JointAxesMask::from(slot.axis);
+            if !slot.limited {
+                continue;
+            }
+            if near {
+                data.limit_axes.insert(mask);
+            } else {
+                data.limit_axes.remove(mask);
+            }
         }
     }
 
