@@ -8,7 +8,7 @@
 
 use std::fmt;
 
-use crate::robot::panda::DOF;
+use crate::robot::panda::{self, DOF};
 
 /// Why a driver refused or aborted something.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -223,6 +223,72 @@ pub trait Gripper {
     fn gripper(&self) -> GripperState;
 }
 
+/// One command to the hand, as both arms take it. The ranges are the Franka Hand's
+/// (`panda::FINGER_*`), so a command the real hand would refuse fails in the simulation too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GripperCommand {
+    /// Move the fingers to `width` metres apart at `speed` m/s.
+    Move { width: f64, speed: f64 },
+    /// Close on an object about `width` wide (within `tolerance`) and hold it with `force` N.
+    Grasp {
+        width: f64,
+        tolerance: f64,
+        speed: f64,
+        force: f64,
+    },
+}
+
+impl GripperCommand {
+    /// The command itself if every argument is in the hand's range.
+    ///
+    /// # Errors
+    /// [`DriverError::BadGripperCommand`] naming the first argument out of range: a width
+    /// outside [0, 8 cm], a speed outside (0, 0.2 m/s], a negative or non-finite tolerance,
+    /// or a force outside (0, 70 N].
+    pub fn validate(self) -> Result<Self, DriverError> {
+        let bad = |what: String| Err(DriverError::BadGripperCommand(what));
+        let (width, speed) = match self {
+            GripperCommand::Move { width, speed } | GripperCommand::Grasp { width, speed, .. } => {
+                (width, speed)
+            }
+        };
+        let max_width = 2.0 * panda::FINGER_TRAVEL;
+        if !(0.0..=max_width).contains(&width) {
+            return bad(format!("width {width} m is outside [0, {max_width}] m"));
+        }
+        if !(speed > 0.0 && speed <= panda::FINGER_SPEED) {
+            return bad(format!(
+                "speed {speed} m/s is outside (0, {}] m/s",
+                panda::FINGER_SPEED
+            ));
+        }
+        if let GripperCommand::Grasp {
+            tolerance, force, ..
+        } = self
+        {
+            if !(tolerance.is_finite() && tolerance >= 0.0) {
+                return bad(format!(
+                    "tolerance {tolerance} m must be finite and not negative"
+                ));
+            }
+            if !(force > 0.0 && force <= panda::FINGER_FORCE) {
+                return bad(format!(
+                    "force {force} N is outside (0, {}] N",
+                    panda::FINGER_FORCE
+                ));
+            }
+        }
+        Ok(self)
+    }
+
+    /// The width the command moves to or expects.
+    pub fn width(&self) -> f64 {
+        match *self {
+            GripperCommand::Move { width, .. } | GripperCommand::Grasp { width, .. } => width,
+        }
+    }
+}
+
 /// Stopping and recovering.
 pub trait Stop {
     /// Brings the arm to rest where it is, now.
@@ -244,6 +310,60 @@ impl<T: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gripper_commands_out_of_range_are_refused_by_name() {
+        let ok = GripperCommand::Grasp {
+            width: 0.03,
+            tolerance: 0.01,
+            speed: 0.05,
+            force: 10.0,
+        };
+        assert_eq!(ok.validate().ok(), Some(ok));
+        let refused = |c: GripperCommand, word: &str| match c.validate() {
+            Err(DriverError::BadGripperCommand(m)) => assert!(m.contains(word), "{m}"),
+            other => panic!("{c:?} gave {other:?}"),
+        };
+        refused(
+            GripperCommand::Move {
+                width: 0.09,
+                speed: 0.1,
+            },
+            "width",
+        );
+        refused(
+            GripperCommand::Move {
+                width: f64::NAN,
+                speed: 0.1,
+            },
+            "width",
+        );
+        refused(
+            GripperCommand::Move {
+                width: 0.02,
+                speed: 0.0,
+            },
+            "speed",
+        );
+        refused(
+            GripperCommand::Grasp {
+                width: 0.02,
+                tolerance: -1.0,
+                speed: 0.1,
+                force: 5.0,
+            },
+            "tolerance",
+        );
+        refused(
+            GripperCommand::Grasp {
+                width: 0.02,
+                tolerance: 0.0,
+                speed: 0.1,
+                force: 80.0,
+            },
+            "force",
+        );
+    }
 
     #[test]
     fn sampling_interpolates_and_holds_the_ends() {

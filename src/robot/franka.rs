@@ -44,8 +44,9 @@ use franka::{
 };
 
 use crate::robot::driver::{
-    ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperState, GripperStatus, JointSample,
-    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus, Stop,
+    ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperCommand, GripperState,
+    GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
+    MotionStatus, Stop,
 };
 use crate::robot::panda::{self, DOF, LIMITS};
 
@@ -352,8 +353,8 @@ impl Gripper for FrankaArm {
     /// (0, 0.2] m/s, or while the last command still runs (the hand executes one at a time);
     /// [`DriverError::Connection`] without a hand.
     fn move_gripper(&mut self, width: f64, speed: f64) -> Result<(), DriverError> {
-        check_width_speed(width, speed)?;
-        self.hand.command(HandCommand::Move { width, speed })
+        self.hand
+            .command(GripperCommand::Move { width, speed }.validate()?)
     }
 
     /// Grasps through franka-rs's `Gripper::grasp`, with `tolerance` as both its inner and
@@ -369,24 +370,13 @@ impl Gripper for FrankaArm {
         speed: f64,
         force: f64,
     ) -> Result<(), DriverError> {
-        check_width_speed(width, speed)?;
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(DriverError::BadGripperCommand(format!(
-                "tolerance {tolerance} m"
-            )));
-        }
-        if !(force > 0.0 && force <= panda::FINGER_FORCE) {
-            return Err(DriverError::BadGripperCommand(format!(
-                "force {force} N is outside (0, {}] N",
-                panda::FINGER_FORCE
-            )));
-        }
-        self.hand.command(HandCommand::Grasp {
+        let command = GripperCommand::Grasp {
             width,
             tolerance,
             speed,
             force,
-        })
+        };
+        self.hand.command(command.validate()?)
     }
 
     /// The measured width and the state of the last command. Without a hand: width 0, idle.
@@ -1008,36 +998,7 @@ fn check_limits(trajectory: &JointTrajectory) -> Result<(), DriverError> {
     Ok(())
 }
 
-fn check_width_speed(width: f64, speed: f64) -> Result<(), DriverError> {
-    let max_width = 2.0 * panda::FINGER_TRAVEL;
-    if !(0.0..=max_width).contains(&width) {
-        return Err(DriverError::BadGripperCommand(format!(
-            "width {width} m is outside [0, {max_width}] m"
-        )));
-    }
-    if !(speed > 0.0 && speed <= panda::FINGER_SPEED) {
-        return Err(DriverError::BadGripperCommand(format!(
-            "speed {speed} m/s is outside (0, {}] m/s",
-            panda::FINGER_SPEED
-        )));
-    }
-    Ok(())
-}
-
 // -- The Franka Hand ----------------------------------------------------------------------------
-
-enum HandCommand {
-    Move {
-        width: f64,
-        speed: f64,
-    },
-    Grasp {
-        width: f64,
-        tolerance: f64,
-        speed: f64,
-        force: f64,
-    },
-}
 
 #[derive(Debug)]
 struct HandState {
@@ -1048,7 +1009,7 @@ struct HandState {
 
 struct Hand {
     /// The command channel to the worker, or why there is no hand.
-    link: Result<Sender<HandCommand>, String>,
+    link: Result<Sender<GripperCommand>, String>,
     state: Arc<Mutex<HandState>>,
     /// Cleared to end the state reader.
     run: Arc<AtomicBool>,
@@ -1124,7 +1085,7 @@ impl Hand {
         }
     }
 
-    fn command(&self, command: HandCommand) -> Result<(), DriverError> {
+    fn command(&self, command: GripperCommand) -> Result<(), DriverError> {
         let link = self
             .link
             .as_ref()
@@ -1148,14 +1109,14 @@ impl Hand {
 fn hand_worker(
     gripper: &franka::Gripper,
     state: &Mutex<HandState>,
-    commands: &Receiver<HandCommand>,
+    commands: &Receiver<GripperCommand>,
 ) {
     for command in commands {
         let (result, reached) = match command {
-            HandCommand::Move { width, speed } => {
+            GripperCommand::Move { width, speed } => {
                 (gripper.move_gripper(width, speed), GripperStatus::Reached)
             }
-            HandCommand::Grasp {
+            GripperCommand::Grasp {
                 width,
                 tolerance,
                 speed,

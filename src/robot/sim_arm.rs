@@ -7,8 +7,9 @@
 //! [`SimArm::sense`] then reads the joints back, checks the limits and raises faults.
 
 use crate::robot::driver::{
-    ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperState, GripperStatus, JointSample,
-    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus, Stop,
+    ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperCommand, GripperState,
+    GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
+    MotionStatus, Stop,
 };
 use crate::robot::panda::{self, DOF, LIMITS};
 use crate::world::Cell;
@@ -64,20 +65,6 @@ impl LimitUse {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
-enum GripperMode {
-    Move {
-        width: f64,
-        speed: f64,
-    },
-    Grasp {
-        width: f64,
-        tolerance: f64,
-        speed: f64,
-        force: f64,
-    },
-}
-
 /// The simulated arm and hand.
 pub struct SimArm {
     names: Vec<String>,
@@ -89,7 +76,7 @@ pub struct SimArm {
     trajectory: Option<(JointTrajectory, f64)>,
     motion: MotionStatus,
     fault: Option<Fault>,
-    gripper_mode: GripperMode,
+    gripper_mode: GripperCommand,
     /// The fingers' own commanded half-width, ramped at the commanded speed.
     finger_target: f64,
     gripper: GripperState,
@@ -150,7 +137,7 @@ impl SimArm {
             trajectory: None,
             motion: MotionStatus::Idle,
             fault: None,
-            gripper_mode: GripperMode::Move {
+            gripper_mode: GripperCommand::Move {
                 width: 2.0 * open,
                 speed: panda::FINGER_SPEED,
             },
@@ -216,7 +203,7 @@ impl SimArm {
     /// Keeps the cell's grasp weld in step with the gripper: engaged while a grasp holds and
     /// both pads touch the block, released as soon as the hand opens or the grasp is lost.
     fn weld_grasp(&mut self, cell: &mut Cell) {
-        let grasping = matches!(self.gripper_mode, GripperMode::Grasp { .. })
+        let grasping = matches!(self.gripper_mode, GripperCommand::Grasp { .. })
             && self.gripper.status == GripperStatus::Holding;
         if !grasping {
             cell.release_from_hand();
@@ -229,9 +216,9 @@ impl SimArm {
 
     fn servo_gripper(&mut self, cell: &mut Cell, dt: f64) {
         let (goal, speed, force) = match self.gripper_mode {
-            GripperMode::Move { width, speed } => (width / 2.0, speed, panda::FINGER_FORCE),
+            GripperCommand::Move { width, speed } => (width / 2.0, speed, panda::FINGER_FORCE),
             // Aim inside the object so the servo presses with the commanded force.
-            GripperMode::Grasp {
+            GripperCommand::Grasp {
                 width,
                 tolerance,
                 speed,
@@ -339,11 +326,11 @@ impl SimArm {
         let speed = read.iter().map(|r| r.1.abs()).fold(0.0, f64::max);
         self.gripper.width = width;
         let ramp_done = match self.gripper_mode {
-            GripperMode::Move { width: w, .. } => (self.finger_target - w / 2.0).abs() < 1e-9,
-            GripperMode::Grasp { .. } => true,
+            GripperCommand::Move { width: w, .. } => (self.finger_target - w / 2.0).abs() < 1e-9,
+            GripperCommand::Grasp { .. } => true,
         };
         self.gripper.status = match (&self.gripper.status, &self.gripper_mode) {
-            (GripperStatus::Moving, GripperMode::Move { width: w, .. }) => {
+            (GripperStatus::Moving, GripperCommand::Move { width: w, .. }) => {
                 if ramp_done && (width - w).abs() < 1e-3 && speed < FINGER_STALL {
                     GripperStatus::Reached
                 } else {
@@ -352,7 +339,7 @@ impl SimArm {
             }
             (
                 status @ (GripperStatus::Moving | GripperStatus::Holding),
-                GripperMode::Grasp {
+                GripperCommand::Grasp {
                     width: w,
                     tolerance,
                     ..
@@ -450,15 +437,7 @@ impl JointTrajectoryClient for SimArm {
 
 impl Gripper for SimArm {
     fn move_gripper(&mut self, width: f64, speed: f64) -> Result<(), DriverError> {
-        let max = 2.0 * panda::FINGER_TRAVEL;
-        let valid = (0.0..=max).contains(&width) && speed > 0.0 && speed <= panda::FINGER_SPEED;
-        if !valid {
-            return Err(DriverError::BadGripperCommand(format!(
-                "width {width} m must be within [0, {max}] and speed {speed} m/s within (0, {}]",
-                panda::FINGER_SPEED
-            )));
-        }
-        self.gripper_mode = GripperMode::Move { width, speed };
+        self.gripper_mode = GripperCommand::Move { width, speed }.validate()?;
         self.gripper.status = GripperStatus::Moving;
         Ok(())
     }
@@ -470,25 +449,13 @@ impl Gripper for SimArm {
         speed: f64,
         force: f64,
     ) -> Result<(), DriverError> {
-        let max = 2.0 * panda::FINGER_TRAVEL;
-        let valid = (0.0..=max).contains(&width)
-            && tolerance >= 0.0
-            && tolerance.is_finite()
-            && speed > 0.0
-            && speed <= panda::FINGER_SPEED
-            && force > 0.0
-            && force <= panda::FINGER_FORCE;
-        if !valid {
-            return Err(DriverError::BadGripperCommand(format!(
-                "grasp of width {width} m ± {tolerance}, speed {speed} m/s, force {force} N is out of range"
-            )));
-        }
-        self.gripper_mode = GripperMode::Grasp {
+        self.gripper_mode = GripperCommand::Grasp {
             width,
             tolerance,
             speed,
             force,
-        };
+        }
+        .validate()?;
         self.gripper.status = GripperStatus::Moving;
         Ok(())
     }
