@@ -48,6 +48,7 @@ pub mod bt;
 pub mod cli;
 pub mod executive;
 pub mod gantt;
+pub mod human;
 pub mod robot;
 pub mod scheduler;
 pub mod sim;
