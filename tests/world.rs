@@ -135,3 +135,32 @@ fn step_cost_breakdown() {
         }
     }
 }
+
+/// The hand behind the robot's base, fingers pointing at it, at the height of the cable foot's
+/// top: the closest pair is a fingertip and the foot's box, 0.534 m apart by hand calculation.
+#[test]
+fn hand_separation_is_the_exact_shape_distance() {
+    let model = RobotModel::panda();
+    let mut cell = Cell::new(&model, &wall(), CellLayout::default(), 0.001).unwrap();
+    let _arm = SimArm::new(&mut cell, panda::Q_READY).unwrap();
+    assert_eq!(cell.hand_separation(), None, "no hand yet");
+    let behind = |x: f64| convert::Pose::translation(x, 0.0, 0.07);
+    cell.place_hand(&behind(-0.8));
+    cell.step();
+    let sep = cell.hand_separation().expect("a hand");
+    // Fingertip sphere centre at x = -0.8 + 0.045 + 0.062, y = +-0.01, z = 0.07, radius
+    // 0.009; the foot box spans x in [-0.15, -0.05], |y| <= 0.055, z in [0, 0.06].
+    let expected = ((-0.15f64 - (-0.693)).powi(2) + 0.01f64.powi(2)).sqrt() - 0.009;
+    assert!(
+        (sep.distance - expected).abs() < 1e-3,
+        "{} m to {}, expected {expected}",
+        sep.distance,
+        sep.link
+    );
+    assert_eq!(sep.link, panda::BASE_LINK);
+    // Pushed in until the fingers overlap the foot: touching is distance 0.
+    cell.place_hand(&convert::Pose::translation(-0.2, 0.0, 0.05));
+    cell.step();
+    let touching = cell.hand_separation().expect("a hand");
+    assert!(touching.distance < 1e-6, "{touching:?}");
+}

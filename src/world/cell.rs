@@ -8,6 +8,7 @@
 use rapier3d::prelude::*;
 
 use super::convert::{self, vec_to_physics};
+use super::hand::{HandBody, Separation, separation};
 use super::robot::{BLOCK_GROUP, HAND_GROUP, ROBOT_GROUP, RobotBody, RobotBodyError, STATIC_GROUP};
 use crate::robot::kinematics::RobotModel;
 use crate::task::{Block, BlockShape, TaskSet};
@@ -125,6 +126,8 @@ pub struct Cell {
     pub dt: f64,
     /// The block welded to the hand while both fingers press it, and the weld.
     grasped: Option<(usize, ImpulseJointHandle)>,
+    /// The worker's hand, once a hand source is in the episode.
+    hand: Option<HandBody>,
 }
 
 impl Cell {
@@ -164,6 +167,7 @@ impl Cell {
             time: 0.0,
             dt,
             grasped: None,
+            hand: None,
         })
     }
 
@@ -320,6 +324,33 @@ impl Cell {
         self.robot.watch_limits(&mut self.physics);
         self.physics.step();
         self.time += self.dt;
+    }
+
+    /// Puts the worker's hand into the cell at `pose` (palm frame, table frame); moves it
+    /// there if it is in already.
+    pub fn place_hand(&mut self, pose: &convert::Pose) {
+        match &self.hand {
+            Some(hand) => hand.move_to(&mut self.physics, pose),
+            None => self.hand = Some(HandBody::insert(&mut self.physics, pose)),
+        }
+    }
+
+    /// The speed of the robot's fastest link body (m/s), for speed and separation monitoring.
+    pub fn robot_speed(&self) -> f64 {
+        self.robot
+            .links()
+            .filter_map(|(_, h)| self.physics.bodies.get(h))
+            .map(|b| b.linvel().length() as f64)
+            .fold(0.0, f64::max)
+    }
+
+    pub fn hand(&self) -> Option<&HandBody> {
+        self.hand.as_ref()
+    }
+
+    /// The closest approach of the hand to the robot, if a hand is in the cell.
+    pub fn hand_separation(&self) -> Option<Separation> {
+        separation(&self.physics, self.hand.as_ref()?, &self.robot)
     }
 
     /// The pose of a block's bottom centre in the table frame, and whether it is at rest.

@@ -4,6 +4,7 @@
 
 pub mod cell;
 pub mod convert;
+pub mod hand;
 pub mod lump;
 pub mod robot;
 
