@@ -112,6 +112,14 @@ pub enum Command {
         /// Print one JSON object instead of the log and summary.
         #[arg(long)]
         json: bool,
+        /// The worker's hand: `recorded:PATH` (CSV or JSON lines of tracker poses) or
+        /// `live[:ADDR]` (JSON lines over UDP; ADDR defaults to assets/cell.toml's). With
+        /// --robot-only the hand does no tasks; the robot evades it.
+        #[arg(long, value_name = "SOURCE")]
+        human: Option<String>,
+        /// The cell config: tracker calibration, pose checks, live address.
+        #[arg(long, value_name = "FILE", default_value = "assets/cell.toml")]
+        cell: PathBuf,
     },
     /// Benchmarks.
     Bench {
@@ -370,7 +378,9 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             robot_only,
             seed,
             json,
-        } => twin::run(&file, robot_only, seed, json),
+            human,
+            cell,
+        } => twin::run(&file, robot_only, seed, json, human.as_deref(), &cell),
         Command::Bench {
             what:
                 BenchCommand::Twin {

@@ -95,3 +95,94 @@ fn twenty_seeds_of_the_robot_only_wall() {
         assert!(r.worst_goal_distance_m <= 0.005 && r.worst_goal_angle_deg <= 5.0);
     }
 }
+
+/// A recorded hand that reaches into the shared storage from 2 s to 5 s while the robot lays
+/// two bricks: the robot evades from the first tick the palm is inside, for as long as it
+/// stays, and finishes once it has gone.
+#[test]
+fn the_robot_evades_a_recorded_hand_in_the_shared_area_from_the_first_tick() {
+    use k::nalgebra as na;
+    use tandem::human::recorded::RecordedSource;
+    use tandem::human::{HandSource, TrackingConfig};
+    use tandem::world::{CellLayout, cell::SHARED_STORAGE};
+
+    let far = na::Vector3::new(0.9, -0.6, 0.3);
+    let inside = na::Vector3::new(0.26, -0.15, 0.10);
+    let at = |t: f64| -> na::Vector3<f64> {
+        let s = |a: f64, b: f64| ((t - a) / (b - a)).clamp(0.0, 1.0);
+        far + (inside - far) * s(2.0, 2.5) - (inside - far) * s(5.0, 5.5)
+    };
+    let mut source = RecordedSource::new(recording_of(&at), TrackingConfig::default());
+    let layout = CellLayout::default();
+    let shared = layout
+        .zone(SHARED_STORAGE)
+        .expect("a shared storage")
+        .clone();
+    // When the palm is inside, by the same interpolation the episode sees.
+    let mut probe = RecordedSource::new(recording_of(&at), TrackingConfig::default());
+    let ticks: Vec<f64> = (0..10_000).map(|i| i as f64 * 0.001).collect();
+    let inside_ticks: Vec<f64> = ticks
+        .iter()
+        .copied()
+        .filter(|&t| {
+            probe
+                .sample(t)
+                .pose()
+                .is_some_and(|p| shared.contains(p.translation.vector.into()))
+        })
+        .collect();
+    let (enter, leave) = (inside_ticks[0], *inside_ticks.last().expect("inside"));
+
+    let mut set = wall_robot();
+    set.tasks.retain(|t| t.id == "t00" || t.id == "t01");
+    let report = tandem::twin::run_robot_only_with(
+        &set,
+        &TwinConfig::default(),
+        Some(&mut source as &mut dyn HandSource),
+    )
+    .expect("episode runs");
+    assert_built(&report, 0);
+    let first = report.evasions.first().expect("the robot evaded");
+    assert!(
+        first.0 <= enter + 1e-9,
+        "evasion starts at {} s, the palm is inside from {enter} s: {:?}",
+        first.0,
+        report.evasions
+    );
+    let covered = |t: f64| {
+        report
+            .evasions
+            .iter()
+            .any(|(a, b, _)| *a <= t + 1e-9 && t <= *b + 1e-9)
+    };
+    assert!(
+        inside_ticks.iter().all(|&t| covered(t)),
+        "every tick with the palm inside ({enter}-{leave} s) is evaded: {:?}",
+        report.evasions
+    );
+    let sep = report.min_separation_m.expect("a hand was in the cell");
+    eprintln!(
+        "min separation {sep:.3} m, evasions {:?}, makespan {:?}",
+        report.evasions, report.makespan_s
+    );
+}
+
+/// A 30 s recording at 90 Hz (a Vive tracker's rate) of the palm at `at(t)`, upright.
+fn recording_of(
+    at: &dyn Fn(f64) -> k::nalgebra::Vector3<f64>,
+) -> tandem::human::recorded::Recording {
+    use k::nalgebra as na;
+    let samples = (0..=30 * 90)
+        .map(|i| {
+            let t = i as f64 / 90.0;
+            tandem::human::wire::TrackerSample {
+                t,
+                pose: Ok(tandem::world::convert::Pose::from_parts(
+                    na::Translation3::from(at(t)),
+                    na::UnitQuaternion::identity(),
+                )),
+            }
+        })
+        .collect();
+    tandem::human::recorded::Recording { samples }
+}

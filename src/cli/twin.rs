@@ -3,6 +3,9 @@
 use std::path::Path;
 use std::time::Instant;
 
+use crate::human::live::LiveSource;
+use crate::human::recorded::RecordedSource;
+use crate::human::{HandSource, TrackingConfig};
 use crate::robot::kinematics::{self, IkOptions};
 use crate::robot::panda;
 use crate::task;
@@ -24,8 +27,41 @@ impl From<twin::TwinError> for CliError {
     }
 }
 
-/// `tandem run FILE --robot-only`.
-pub fn run(file: &Path, robot_only: bool, seed: u64, json: bool) -> Result<(), CliError> {
+/// The hand source a `--human` argument names.
+fn hand_source(spec: &str, cell: &Path) -> Result<(Box<dyn HandSource>, bool), CliError> {
+    let config = TrackingConfig::load(cell).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let source_error = |e: crate::human::SourceError| CliError::bad_input(e.to_string());
+    if let Some(path) = spec.strip_prefix("recorded:") {
+        let source = RecordedSource::load(Path::new(path), config).map_err(source_error)?;
+        return Ok((Box::new(source), false));
+    }
+    if spec == "live" || spec.starts_with("live:") {
+        let address = spec
+            .strip_prefix("live:")
+            .filter(|a| !a.is_empty())
+            .map_or_else(|| config.live_address.clone(), str::to_string);
+        let source = LiveSource::bind(&address, config).map_err(source_error)?;
+        return Ok((Box::new(source), true));
+    }
+    if spec == "synthetic" {
+        return Err(CliError::bad_input(
+            "the synthetic worker is not built yet; use --human recorded:PATH or live[:ADDR]",
+        ));
+    }
+    Err(CliError::bad_input(format!(
+        "--human `{spec}`: expected recorded:PATH, live or live:ADDR"
+    )))
+}
+
+/// `tandem run FILE --robot-only [--human SOURCE]`.
+pub fn run(
+    file: &Path,
+    robot_only: bool,
+    seed: u64,
+    json: bool,
+    human: Option<&str>,
+    cell: &Path,
+) -> Result<(), CliError> {
     if !robot_only {
         return Err(CliError::bad_input(
             "the collaborative episode needs the human in the twin, which is not built yet; \
@@ -33,11 +69,24 @@ pub fn run(file: &Path, robot_only: bool, seed: u64, json: bool) -> Result<(), C
         ));
     }
     let set = task::load(file)?;
-    let config = TwinConfig {
+    let mut config = TwinConfig {
         seed,
         ..TwinConfig::default()
     };
-    let report = twin::run_robot_only(&set, &config)?;
+    let mut source = match human {
+        Some(spec) => {
+            let (source, live) = hand_source(spec, cell)?;
+            // Live poses arrive in wall time, so the episode must not run ahead of it.
+            config.pace_real_time = live;
+            Some(source)
+        }
+        None => None,
+    };
+    let hand = source.as_mut().map(|s| s.as_mut() as &mut dyn HandSource);
+    let report = twin::run_robot_only_with(&set, &config, hand)?;
+    for note in &report.hand_notes {
+        eprintln!("hand: {note}");
+    }
     if json {
         let value =
             serde_json::to_value(&report).map_err(|e| CliError::bad_input(e.to_string()))?;
@@ -78,7 +127,7 @@ fn describe(name: &str, r: &TwinReport) -> String {
          grasp retries       {} (place retries {})\n\
          joint-limit use     {:.3} (position {:.3}, velocity {:.3}, torque {:.3})\n\
          re-plans            {}, rejections {}, undos {}\n\
-         real-time factor    {:.1}x ({:.1} s simulated in {:.2} s)\n",
+         real-time factor    {:.1}x ({:.1} s simulated in {:.2} s)\n{}",
         opt(r.makespan_s),
         opt(r.planned_makespan_s),
         r.tasks_done,
@@ -99,6 +148,16 @@ fn describe(name: &str, r: &TwinReport) -> String {
         r.real_time_factor,
         r.sim_time_s,
         r.wall_s,
+        match r.min_separation_m {
+            Some(d) => format!(
+                "hand                min separation {:.3} m; evaded {} times ({:.1} s); unknown {} ticks\n",
+                d,
+                r.evasions.len(),
+                r.evasions.iter().map(|(a, b, _)| b - a).sum::<f64>(),
+                r.hand_unknown_ticks
+            ),
+            None => String::new(),
+        },
     ));
     if !r.faults.is_empty() {
         out.push_str(&format!("faults              {}\n", r.faults.join("; ")));

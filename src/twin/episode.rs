@@ -17,11 +17,17 @@ use super::observer::Observer;
 use super::skills::{RobotSkills, Scene, SkillConfig};
 use crate::bt::{Blackboard, DueTask, RobotTree};
 use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed};
+use crate::human::HandSource;
 use crate::robot::driver::Stop as _;
 use crate::robot::kinematics::RobotModel;
 use crate::robot::sim_arm::{LimitUse, SimArm};
 use crate::task::{AgentIdx, TaskSet};
-use crate::world::{Cell, CellError, CellLayout, cell::ASSEMBLY_AREA, convert};
+use crate::twin::safety::{self, SafetyParams};
+use crate::world::{
+    Cell, CellError, CellLayout,
+    cell::{ASSEMBLY_AREA, SHARED_STORAGE},
+    convert,
+};
 
 /// Settings of a twin episode.
 #[derive(Clone, Debug)]
@@ -39,6 +45,10 @@ pub struct TwinConfig {
     pub skills: SkillConfig,
     /// Simulated time after the job is done, to let the robot go home and blocks settle.
     pub linger: f64,
+    /// When the robot evades the worker's hand.
+    pub safety: SafetyParams,
+    /// Keep simulated time from running ahead of wall time (for live hand poses).
+    pub pace_real_time: bool,
 }
 
 impl Default for TwinConfig {
@@ -51,6 +61,8 @@ impl Default for TwinConfig {
             start_jitter: (0.004, 4f64.to_radians()),
             skills: SkillConfig::default(),
             linger: 1.0,
+            safety: SafetyParams::default(),
+            pace_real_time: false,
         }
     }
 }
@@ -106,10 +118,29 @@ pub struct TwinReport {
     #[serde(skip)]
     pub log: Vec<String>,
     pub timed_out: bool,
+    /// The closest the hand came to the robot (m), when a hand source is in the episode.
+    pub min_separation_m: Option<f64>,
+    /// Spans of simulated time in which the robot evaded the hand: start, end, first reason.
+    pub evasions: Vec<(f64, f64, String)>,
+    /// Control ticks in which the hand was unknown.
+    pub hand_unknown_ticks: u64,
+    /// What the hand source reported about its stream (malformed lines and the like).
+    #[serde(skip)]
+    pub hand_notes: Vec<String>,
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.
 pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, TwinError> {
+    run_robot_only_with(set, config, None)
+}
+
+/// A robot-only episode with a worker's hand in the cell that does no tasks but moves as
+/// `hand` says (a recording, or live poses): the robot builds the job and evades the hand.
+pub fn run_robot_only_with(
+    set: &TaskSet,
+    config: &TwinConfig,
+    mut hand: Option<&mut dyn HandSource>,
+) -> Result<TwinReport, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
     if let Some(t) = set.tasks.iter().find(|t| t.option_for(robot).is_none()) {
         return Err(TwinError::NotRobotOnly(t.id.clone()));
@@ -133,6 +164,10 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
     let layout = CellLayout::default();
     let area = layout
         .zone(ASSEMBLY_AREA)
+        .cloned()
+        .ok_or(TwinError::NoRobot)?;
+    let shared = layout
+        .zone(SHARED_STORAGE)
         .cloned()
         .ok_or(TwinError::NoRobot)?;
     let mut cell = Cell::new(&RobotModel::panda(), &set, layout, config.dt)?;
@@ -200,6 +235,37 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
             skills.arm.stop();
             break;
         }
+        if config.pace_real_time && steps.is_multiple_of(10) {
+            let ahead = now - wall.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+            }
+        }
+        if let Some(source) = hand.as_deref_mut() {
+            let state = source.sample(now);
+            if let Some(p) = state.pose() {
+                cell.place_hand(p);
+            } else {
+                report.hand_unknown_ticks += 1;
+            }
+            let separation = cell.hand_separation().map(|s| s.distance);
+            if let Some(d) = separation {
+                report.min_separation_m = Some(report.min_separation_m.map_or(d, |m| m.min(d)));
+            }
+            let verdict = safety::judge(
+                &config.safety,
+                &state,
+                &shared,
+                separation,
+                cell.robot_speed(),
+            );
+            bb.human_near = verdict.is_some();
+            match (verdict, report.evasions.last_mut()) {
+                (Some(_), Some(last)) if last.1 >= now - 1.5 * config.dt => last.1 = now,
+                (Some(why), _) => report.evasions.push((now, now, format!("{why:?}"))),
+                (None, _) => {}
+            }
+        }
         skills.advance_clock(config.dt);
         tree.tick(&mut skills, &mut bb, config.dt);
         skills.arm.servo(&mut cell);
@@ -244,6 +310,9 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
         crate::robot::driver::ArmMonitor::status(&skills.arm)
     {
         report.faults.push(f.to_string());
+    }
+    if let Some(source) = hand {
+        report.hand_notes = source.take_notes();
     }
     report.replans = executive.policy().stats().solve_ms.len();
     report.rejections = executive.job().rejections();

@@ -1,9 +1,10 @@
 //! The digital twin: the executive, the behavior tree and the simulated arm together in the
 //! physics cell ([`episode`]); the robot's skills ([`skills`]); task state read from the
-//! physics ([`observer`]).
+//! physics ([`observer`]); when the robot must evade the worker's hand ([`safety`]).
 
 pub mod episode;
 pub mod observer;
+pub mod safety;
 pub mod skills;
 
-pub use episode::{TwinConfig, TwinError, TwinReport, run_robot_only};
+pub use episode::{TwinConfig, TwinError, TwinReport, run_robot_only, run_robot_only_with};
