@@ -102,6 +102,8 @@ pub enum Command {
     /// Run an episode in the physics twin: the executive, the behavior tree and the simulated
     /// Panda at 1 kHz in the Rapier cell.
     Run {
+        /// The task file; the nine-brick wall by default.
+        #[arg(default_value = "tasks/wall.toml")]
         file: PathBuf,
         /// The robot builds the job alone (every task must allow the robot).
         #[arg(long)]
@@ -117,6 +119,9 @@ pub enum Command {
         /// --robot-only the hand does no tasks; the robot evades it.
         #[arg(long, value_name = "SOURCE")]
         human: Option<String>,
+        /// Give up after this much simulated time (s).
+        #[arg(long, value_name = "SECONDS", default_value_t = 900.0)]
+        max_time: f64,
         /// The cell config: tracker calibration, pose checks, live address.
         #[arg(long, value_name = "FILE", default_value = "assets/cell.toml")]
         cell: PathBuf,
@@ -379,8 +384,17 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             seed,
             json,
             human,
+            max_time,
             cell,
-        } => twin::run(&file, robot_only, seed, json, human.as_deref(), &cell),
+        } => twin::run(
+            &file,
+            robot_only,
+            seed,
+            json,
+            human.as_deref(),
+            max_time,
+            &cell,
+        ),
         Command::Bench {
             what:
                 BenchCommand::Twin {

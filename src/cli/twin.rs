@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use crate::human::live::LiveSource;
 use crate::human::recorded::RecordedSource;
+use crate::human::synthetic::WorkerConfig;
 use crate::human::{HandSource, TrackingConfig};
 use crate::robot::kinematics::{self, IkOptions};
 use crate::robot::panda;
@@ -60,19 +61,30 @@ pub fn run(
     seed: u64,
     json: bool,
     human: Option<&str>,
+    max_time: f64,
     cell: &Path,
 ) -> Result<(), CliError> {
-    if !robot_only {
-        return Err(CliError::bad_input(
-            "the collaborative episode needs the human in the twin, which is not built yet; \
-             run a robot-only episode with --robot-only (for example tasks/wall-robot.toml)",
-        ));
-    }
     let set = task::load(file)?;
+    if !(max_time.is_finite() && max_time > 0.0) {
+        return Err(CliError::bad_input(format!(
+            "--max-time {max_time}: give a positive number of seconds"
+        )));
+    }
     let mut config = TwinConfig {
         seed,
+        max_time,
         ..TwinConfig::default()
     };
+    if !robot_only {
+        if human.is_some_and(|h| h != "synthetic") {
+            return Err(CliError::bad_input(
+                "a collaborative episode has the simulated worker (--human synthetic); a \
+                 recorded or live hand does no tasks, so use it with --robot-only",
+            ));
+        }
+        let report = twin::run_collaborative(&set, &config, WorkerConfig::default())?;
+        return finish(&set.name, &report, json, "collaborative episode");
+    }
     let mut source = match human {
         Some(spec) => {
             let (source, live) = hand_source(spec, cell)?;
@@ -84,15 +96,19 @@ pub fn run(
     };
     let hand = source.as_mut().map(|s| s.as_mut() as &mut dyn HandSource);
     let report = twin::run_robot_only_with(&set, &config, hand)?;
+    finish(&set.name, &report, json, "robot-only episode")
+}
+
+/// Prints the report and turns an unfinished episode into a non-zero exit.
+fn finish(name: &str, report: &TwinReport, json: bool, kind: &str) -> Result<(), CliError> {
     for note in &report.hand_notes {
         eprintln!("hand: {note}");
     }
     if json {
-        let value =
-            serde_json::to_value(&report).map_err(|e| CliError::bad_input(e.to_string()))?;
+        let value = serde_json::to_value(report).map_err(|e| CliError::bad_input(e.to_string()))?;
         println!("{value}");
     } else {
-        print!("{}", describe(&set.name, &report));
+        print!("{}", describe(name, report, kind));
     }
     if report.timed_out || report.tasks_done < report.tasks_total {
         return Err(CliError {
@@ -112,7 +128,7 @@ pub fn run(
     Ok(())
 }
 
-fn describe(name: &str, r: &TwinReport) -> String {
+fn describe(name: &str, r: &TwinReport, kind: &str) -> String {
     let mut out = String::new();
     for line in &r.log {
         out.push_str(line);
@@ -120,7 +136,7 @@ fn describe(name: &str, r: &TwinReport) -> String {
     }
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} s"));
     out.push_str(&format!(
-        "\n{name}: robot-only episode\n\
+        "\n{name}: {kind}\n\
          makespan            {} (first plan {})\n\
          tasks done          {} of {}\n\
          blocks at goal      {} (off the table: {}); worst error {:.1} mm, {:.2} deg\n\
@@ -159,6 +175,14 @@ fn describe(name: &str, r: &TwinReport) -> String {
             None => String::new(),
         },
     ));
+    if !r.tasks_by_agent.is_empty() {
+        let by: Vec<String> = r
+            .tasks_by_agent
+            .iter()
+            .map(|(a, n)| format!("{a} {n}"))
+            .collect();
+        out.push_str(&format!("tasks by agent      {}\n", by.join(", ")));
+    }
     if !r.faults.is_empty() {
         out.push_str(&format!("faults              {}\n", r.faults.join("; ")));
     }

@@ -11,6 +11,7 @@ pub mod calibration;
 pub mod guard;
 pub mod live;
 pub mod recorded;
+pub mod synthetic;
 pub mod wire;
 
 use std::fmt;

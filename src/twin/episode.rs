@@ -13,16 +13,18 @@ use std::time::Instant;
 use rand::{RngExt as _, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::observer::Observer;
+use super::observer::{Observer, Work};
 use super::skills::{RobotSkills, Scene, SkillConfig};
 use crate::bt::{Blackboard, DueTask, RobotTree};
 use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed};
 use crate::human::HandSource;
+use crate::human::synthetic::{SyntheticWorker, WorkerConfig};
 use crate::robot::driver::Stop as _;
 use crate::robot::kinematics::RobotModel;
 use crate::robot::sim_arm::{LimitUse, SimArm};
 use crate::task::{AgentIdx, TaskSet};
 use crate::twin::safety::{self, SafetyParams};
+use crate::world::Zone;
 use crate::world::{
     Cell, CellError, CellLayout,
     cell::{ASSEMBLY_AREA, SHARED_STORAGE},
@@ -77,6 +79,8 @@ pub enum TwinError {
     Executive(#[from] ExecError),
     #[error("the task file has no agent named `robot`")]
     NoRobot,
+    #[error("the task file has no agent named `human` for the simulated worker")]
+    NoHuman,
     #[error(
         "a robot-only episode needs every task to allow the robot; {0} does not (use a robot-only variant such as tasks/wall-robot.toml)"
     )]
@@ -120,6 +124,8 @@ pub struct TwinReport {
     pub timed_out: bool,
     /// The closest the hand came to the robot (m), when a hand source is in the episode.
     pub min_separation_m: Option<f64>,
+    /// When the closest approach happened, and to which robot link.
+    pub min_separation_at: Option<(f64, String)>,
     /// Spans of simulated time in which the robot evaded the hand: start, end, first reason.
     pub evasions: Vec<(f64, f64, String)>,
     /// Control ticks in which the hand was unknown.
@@ -127,6 +133,8 @@ pub struct TwinReport {
     /// What the hand source reported about its stream (malformed lines and the like).
     #[serde(skip)]
     pub hand_notes: Vec<String>,
+    /// Tasks completed by each agent.
+    pub tasks_by_agent: std::collections::BTreeMap<String, usize>,
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.
@@ -139,20 +147,63 @@ pub fn run_robot_only(set: &TaskSet, config: &TwinConfig) -> Result<TwinReport, 
 pub fn run_robot_only_with(
     set: &TaskSet,
     config: &TwinConfig,
-    mut hand: Option<&mut dyn HandSource>,
+    hand: Option<&mut dyn HandSource>,
+) -> Result<TwinReport, TwinError> {
+    match hand {
+        Some(h) => run_episode(set, config, Human::Hand(h)),
+        None => run_episode(set, config, Human::Absent),
+    }
+}
+
+/// The collaborative episode: the robot and the simulated worker share the job as the
+/// executive allocates it.
+pub fn run_collaborative(
+    set: &TaskSet,
+    config: &TwinConfig,
+    worker: WorkerConfig,
+) -> Result<TwinReport, TwinError> {
+    run_episode(set, config, Human::Worker(worker))
+}
+
+/// Who else is in the cell.
+pub enum Human<'a> {
+    /// Nobody: the robot works alone.
+    Absent,
+    /// A hand that moves (recorded or live) but does no tasks; the robot works alone around it.
+    Hand(&'a mut dyn HandSource),
+    /// The simulated worker, who does the human's tasks.
+    Worker(WorkerConfig),
+}
+
+/// One episode in the physics cell.
+pub fn run_episode(
+    set: &TaskSet,
+    config: &TwinConfig,
+    human: Human<'_>,
 ) -> Result<TwinReport, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
-    if let Some(t) = set.tasks.iter().find(|t| t.option_for(robot).is_none()) {
-        return Err(TwinError::NotRobotOnly(t.id.clone()));
-    }
     if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
         return Err(TwinError::NoBlock { task: t.id.clone() });
     }
-    // Planning sees only the robot: a robot-only job is a one-agent job.
+    let (mut hand, worker_config) = match human {
+        Human::Absent => (None, None),
+        Human::Hand(h) => (Some(h), None),
+        Human::Worker(w) => (None, Some(w)),
+    };
     let mut set = set.clone();
-    for t in &mut set.tasks {
-        t.options.retain(|o| o.agent == robot);
-    }
+    let human_agent = match &worker_config {
+        Some(_) => Some(set.agent_index("human").ok_or(TwinError::NoHuman)?),
+        None => {
+            if let Some(t) = set.tasks.iter().find(|t| t.option_for(robot).is_none()) {
+                return Err(TwinError::NotRobotOnly(t.id.clone()));
+            }
+            // Planning sees only the robot: a robot-only job is a one-agent job.
+            for t in &mut set.tasks {
+                t.options.retain(|o| o.agent == robot);
+            }
+            None
+        }
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let (dx, dyaw) = config.start_jitter;
     for b in &mut set.blocks {
@@ -171,6 +222,16 @@ pub fn run_robot_only_with(
         .cloned()
         .ok_or(TwinError::NoRobot)?;
     let mut cell = Cell::new(&RobotModel::panda(), &set, layout, config.dt)?;
+    let mut worker = match (worker_config, human_agent) {
+        (Some(w), Some(agent)) => Some(SyntheticWorker::new(
+            &set,
+            agent,
+            area.clone(),
+            w,
+            config.seed ^ 0x0077_0e4e,
+        )),
+        _ => None,
+    };
     let arm = SimArm::new(&mut cell, config.skills.home)?;
     let mut skills = RobotSkills::new(
         arm,
@@ -179,7 +240,7 @@ pub fn run_robot_only_with(
         config.dt,
         config.seed ^ 0x005e_ed1c,
     );
-    let mut observer = Observer::new(&set, area);
+    let mut observer = Observer::new(&set, area.clone());
     let mut tree = RobotTree::default_robot();
     let mut bb = Blackboard::new();
     let policy = Cobos::new(CobosConfig {
@@ -193,6 +254,14 @@ pub fn run_robot_only_with(
         ..TwinReport::default()
     };
     let mut pending: Vec<Timed> = Vec::new();
+    let mut monitor = safety::Monitor::new(config.safety.clone());
+    // Over the plate, up to where a hand or the robot's TCP reaches before it comes down:
+    // one agent keeps out of it while the other is in it.
+    let approach = Zone::new(
+        "assembly_approach",
+        [area.min[0] - 0.05, area.min[1] - 0.05, area.min[2]],
+        [area.max[0] + 0.05, area.max[1] + 0.05, 0.35],
+    );
     let mut next_update = 0.0;
     let mut done_at: Option<f64> = None;
     let mut steps: u64 = 0;
@@ -203,7 +272,17 @@ pub fn run_robot_only_with(
             blocks: (0..cell.blocks.len())
                 .filter_map(|b| cell.block_pose(b))
                 .collect(),
-            area_free: true,
+            // The robot does not enter while the worker's hand is in the assembly area, nor
+            // before the blocks its task builds on are placed.
+            area_free: worker.as_ref().is_none_or(|w| {
+                let palm = w.palm().translation.vector.into();
+                // The worker has the area from the end of its wait until its hand is out of
+                // the approach after letting go.
+                !w.progress()
+                    .is_some_and(|p| p.waited && (!p.released || approach.contains(palm)))
+            }) && bb
+                .current()
+                .is_none_or(|d| predecessors_placed(&set, executive.job(), d.task)),
         };
         // The TCP as the physics has it (the observer watches the cell, not the plan).
         let tcp = cell
@@ -212,11 +291,41 @@ pub fn run_robot_only_with(
             .map(|p| convert::vec_from_physics(p.translation))
             .unwrap_or([0.0; 3]);
         pending.extend(observer.observe(now, &cell, robot, skills.work(), tcp));
+        if let Some(w) = &mut worker {
+            let work = w.progress().map(|p| Work {
+                task: p.task,
+                loaded: p.holding,
+                released: p.released,
+            });
+            let palm = w.palm().translation.vector.into();
+            // Answers first: an accepted task starts in the same tick as its answer.
+            for a in w.take_answers() {
+                let (task, agent) = (a.task, w.agent());
+                pending.push(Timed {
+                    time: a.time,
+                    event: if a.accept {
+                        Event::Accepted { task, agent }
+                    } else {
+                        Event::Rejected { task, agent }
+                    },
+                });
+            }
+            pending.extend(observer.observe(now, &cell, w.agent(), work, palm));
+        }
         if !pending.is_empty() || now >= next_update {
             let events = std::mem::take(&mut pending);
             let decision = executive.update(now, &events)?;
             for c in &decision.commands {
-                dispatch(c, robot, &set, &mut bb, &mut observer, &mut pending, now);
+                dispatch(
+                    c,
+                    robot,
+                    &set,
+                    &mut bb,
+                    &mut observer,
+                    worker.as_mut(),
+                    &mut pending,
+                    now,
+                );
             }
             let wake = decision.wake_at.unwrap_or(f64::INFINITY);
             next_update = (now + config.executive_period).min(wake.max(now + config.dt));
@@ -241,24 +350,32 @@ pub fn run_robot_only_with(
                 std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
             }
         }
-        if let Some(source) = hand.as_deref_mut() {
+        if let Some(w) = &mut worker {
+            let may_enter = !approach.contains(tcp)
+                && w.progress()
+                    .is_none_or(|p| predecessors_placed(&set, executive.job(), p.task));
+            w.advance(now, config.dt, &mut cell, may_enter);
+        }
+        let source: Option<&mut dyn HandSource> = match (&mut worker, hand.as_deref_mut()) {
+            (Some(w), _) => Some(w),
+            (None, h) => h,
+        };
+        if let Some(source) = source {
             let state = source.sample(now);
             if let Some(p) = state.pose() {
                 cell.place_hand(p);
             } else {
                 report.hand_unknown_ticks += 1;
             }
-            let separation = cell.hand_separation().map(|s| s.distance);
-            if let Some(d) = separation {
-                report.min_separation_m = Some(report.min_separation_m.map_or(d, |m| m.min(d)));
+            let closest = cell.hand_separation();
+            let separation = closest.as_ref().map(|s| s.distance);
+            if let Some(sep) = &closest
+                && report.min_separation_m.is_none_or(|m| sep.distance < m)
+            {
+                report.min_separation_m = Some(sep.distance);
+                report.min_separation_at = Some((now, sep.link.clone()));
             }
-            let verdict = safety::judge(
-                &config.safety,
-                &state,
-                &shared,
-                separation,
-                cell.robot_speed(),
-            );
+            let verdict = monitor.update(now, &state, &shared, separation, cell.robot_speed());
             bb.human_near = verdict.is_some();
             match (verdict, report.evasions.last_mut()) {
                 (Some(_), Some(last)) if last.1 >= now - 1.5 * config.dt => last.1 = now,
@@ -314,6 +431,14 @@ pub fn run_robot_only_with(
     if let Some(source) = hand {
         report.hand_notes = source.take_notes();
     }
+    for task in executive.job().tasks() {
+        if let crate::executive::job::Status::Done { agent } = task.status {
+            *report
+                .tasks_by_agent
+                .entry(set.agents[agent].clone())
+                .or_default() += 1;
+        }
+    }
     report.replans = executive.policy().stats().solve_ms.len();
     report.rejections = executive.job().rejections();
     report.undos = executive.job().undos();
@@ -325,13 +450,25 @@ pub fn run_robot_only_with(
     Ok(report)
 }
 
-/// Carries out one executive command in the robot-only cell.
+/// Whether every task that `task` builds on has finished its execution (its block is placed):
+/// an agent waits for that before it enters the area, as it would see the wall.
+fn predecessors_placed(set: &TaskSet, job: &crate::executive::job::JobState, task: usize) -> bool {
+    set.tasks[task].after.iter().all(|&p| {
+        let r = &job.tasks()[p];
+        r.is_done() || r.phase_start[crate::task::Phase::Completion.index()].is_some()
+    })
+}
+
+/// Carries out one executive command: the robot's through the blackboard, the worker's by
+/// telling the worker.
+#[allow(clippy::too_many_arguments)]
 fn dispatch(
     command: &Command,
     robot: AgentIdx,
     set: &TaskSet,
     bb: &mut Blackboard,
     observer: &mut Observer,
+    worker: Option<&mut SyntheticWorker>,
     pending: &mut Vec<Timed>,
     now: f64,
 ) {
@@ -357,7 +494,17 @@ fn dispatch(
             bb.withdraw(task);
             observer.reset(task);
         }
-        // Nobody else is in a robot-only cell; the set was reduced to the robot.
         _ => {}
+    }
+    let Some(w) = worker.filter(|w| w.agent() == command.agent()) else {
+        return;
+    };
+    match *command {
+        Command::Assign { task, .. } => w.assign(task),
+        Command::Offer { task, .. } => w.offer(task, now),
+        Command::Withdraw { task, .. } => {
+            w.withdraw(task);
+            observer.reset(task);
+        }
     }
 }

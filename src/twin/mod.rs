@@ -7,4 +7,7 @@ pub mod observer;
 pub mod safety;
 pub mod skills;
 
-pub use episode::{TwinConfig, TwinError, TwinReport, run_robot_only, run_robot_only_with};
+pub use episode::{
+    Human, TwinConfig, TwinError, TwinReport, run_collaborative, run_episode, run_robot_only,
+    run_robot_only_with,
+};

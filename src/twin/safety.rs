@@ -24,8 +24,14 @@ pub struct SafetyParams {
     pub reaction_time: f64,
     /// The robot's braking deceleration at its fastest link (m/s²).
     pub braking: f64,
-    /// Intrusion distance and tracking uncertainty (m).
+    /// The clearance kept at all times (0.10 m) and the tracking uncertainty (0.02 m).
     pub allowance: f64,
+    /// An evasion lasts at least this long (s) after its last cause.
+    pub hold: f64,
+    /// The robot resumes only when the hand is clear of the protective distance at this speed
+    /// (m/s), the speed its links reach at work. Without it the robot stops, its protective
+    /// distance shrinks, it starts, the distance grows, and it stops again.
+    pub resume_speed: f64,
 }
 
 impl Default for SafetyParams {
@@ -34,7 +40,9 @@ impl Default for SafetyParams {
             hand_speed: 1.6,
             reaction_time: 0.101,
             braking: 4.0,
-            allowance: 0.05,
+            allowance: 0.12,
+            hold: 0.5,
+            resume_speed: 0.5,
         }
     }
 }
@@ -57,7 +65,50 @@ impl SafetyParams {
 pub enum EvadeReason {
     HandUnknown(String),
     InSharedArea,
-    TooClose { distance: f64, protective: f64 },
+    TooClose {
+        distance: f64,
+        protective: f64,
+    },
+    /// The cause has gone, but the hand is not yet clear enough to resume.
+    Holding,
+}
+
+/// The verdict over time: [`judge`] each tick, with the hold and the resume distance.
+#[derive(Clone, Debug)]
+pub struct Monitor {
+    pub params: SafetyParams,
+    last_cause: Option<f64>,
+}
+
+impl Monitor {
+    pub fn new(params: SafetyParams) -> Self {
+        Monitor {
+            params,
+            last_cause: None,
+        }
+    }
+
+    pub fn update(
+        &mut self,
+        now: f64,
+        hand: &HandState,
+        shared: &Zone,
+        separation: Option<f64>,
+        robot_speed: f64,
+    ) -> Option<EvadeReason> {
+        if let Some(why) = judge(&self.params, hand, shared, separation, robot_speed) {
+            self.last_cause = Some(now);
+            return Some(why);
+        }
+        let since = self.last_cause?;
+        let resume_at = self.params.protective_distance(self.params.resume_speed);
+        let clear = separation.is_none_or(|d| d >= resume_at);
+        if now - since < self.params.hold || !clear {
+            return Some(EvadeReason::Holding);
+        }
+        self.last_cause = None;
+        None
+    }
 }
 
 /// The verdict for one tick.
@@ -96,11 +147,38 @@ mod tests {
     fn the_protective_distance_grows_with_the_robots_speed() {
         let p = SafetyParams::default();
         let still = p.protective_distance(0.0);
-        assert!((still - (1.6 * 0.101 + 0.05)).abs() < 1e-12);
+        assert!((still - (1.6 * 0.101 + 0.12)).abs() < 1e-12);
         let fast = p.protective_distance(1.0);
-        // 1.6 * (0.101 + 0.25) + 0.101 + 0.125 + 0.05
-        assert!((fast - 0.8376).abs() < 1e-9, "{fast}");
+        // 1.6 * (0.101 + 0.25) + 0.101 + 0.125 + 0.12
+        assert!((fast - 0.9076).abs() < 1e-9, "{fast}");
         assert!(p.protective_distance(0.5) > still && p.protective_distance(0.5) < fast);
+    }
+
+    #[test]
+    fn an_evasion_holds_until_the_hand_is_clear_for_working_speed() {
+        let p = SafetyParams::default();
+        let resume = p.protective_distance(p.resume_speed);
+        let shared = Zone::new("shared_storage", [0.18, -0.235, 0.0], [0.32, 0.0, 0.2]);
+        let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
+        let mut m = Monitor::new(p.clone());
+        assert_eq!(m.update(0.0, &hand, &shared, Some(1.0), 0.0), None);
+        assert!(matches!(
+            m.update(1.0, &hand, &shared, Some(0.2), 0.0),
+            Some(EvadeReason::TooClose { .. })
+        ));
+        // Out of the stopped robot's protective distance, but not of the working one.
+        let between = (p.protective_distance(0.0) + resume) / 2.0;
+        assert_eq!(
+            m.update(2.0, &hand, &shared, Some(between), 0.0),
+            Some(EvadeReason::Holding)
+        );
+        let mut m = Monitor::new(p.clone());
+        m.update(1.0, &hand, &shared, Some(0.2), 0.0);
+        assert_eq!(
+            m.update(1.2, &hand, &shared, Some(resume), 0.0),
+            Some(EvadeReason::Holding)
+        );
+        assert_eq!(m.update(1.6, &hand, &shared, Some(resume), 0.0), None);
     }
 
     #[test]

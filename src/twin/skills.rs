@@ -48,7 +48,9 @@ pub struct SkillConfig {
     /// Width tolerance of a grasp, m.
     pub grasp_tolerance: f64,
     pub home: [f64; DOF],
-    /// Where the robot waits while the human is near: raised, clear of the shared area.
+    /// Where the robot waits while the human is near: raised and turned to its own side (+y),
+    /// TCP at about (0.25, 0.39, 0.48) m, some 0.7 m from the shared storage and the wall. The
+    /// worker comes from -y, so this is away from the hand.
     pub safe: [f64; DOF],
     /// A block within these of its goal is placed (the 5 mm and 5°).
     pub goal_distance: f64,
@@ -66,7 +68,7 @@ impl Default for SkillConfig {
             grasp_force: 10.0,
             grasp_tolerance: 0.012,
             home: panda::Q_READY,
-            safe: [0.0, -1.1, 0.0, -2.4, 0.0, 1.4, std::f64::consts::FRAC_PI_4],
+            safe: [1.0, -0.3, 0.0, -2.0, 0.0, 1.7, std::f64::consts::FRAC_PI_4],
             goal_distance: 0.005,
             goal_angle: 5f64.to_radians(),
             settle_time: 1.0,
@@ -208,6 +210,15 @@ impl<A: Arm> RobotSkills<A> {
 
     fn holding(&self) -> bool {
         self.arm.gripper().status == GripperStatus::Holding
+    }
+
+    /// Whether `block` is between the fingers, as the camera sees it: within 3 cm of the TCP.
+    fn in_hand(&mut self, block: usize) -> bool {
+        let tcp = self.tcp().translation.vector;
+        self.scene
+            .blocks
+            .get(block)
+            .is_some_and(|(pose, _)| (pose.translation.vector - tcp).norm() < 0.03)
     }
 
     /// The stage of `task`, dropped back when what it claims no longer holds.
@@ -618,6 +629,12 @@ impl<A: Arm> RobotSkills<A> {
             self.progress = Some((task, Stage::Retreated));
             return LeafStatus::Success;
         };
+        // An evasion may have cut in after the fingers closed: the block is still in the
+        // hand, and opening for a new pick would drop it from wherever the arm is now.
+        if self.script.is_none() && self.holding() && self.in_hand(block) {
+            self.progress = Some((task, Stage::Holding));
+            return LeafStatus::Success;
+        }
         let status = self.run(Action::Pick, |s| s.pick_script(block));
         if status == LeafStatus::Success {
             if self.holding() {

@@ -128,6 +128,8 @@ pub struct Cell {
     grasped: Option<(usize, ImpulseJointHandle)>,
     /// The worker's hand, once a hand source is in the episode.
     hand: Option<HandBody>,
+    /// The block the worker's hand holds, and the weld.
+    worker_grasp: Option<(usize, ImpulseJointHandle)>,
 }
 
 impl Cell {
@@ -168,6 +170,7 @@ impl Cell {
             dt,
             grasped: None,
             hand: None,
+            worker_grasp: None,
         })
     }
 
@@ -312,6 +315,43 @@ impl Cell {
         if let Some((_, h)) = self.grasped.take() {
             self.physics.impulse_joints.remove(h, true);
         }
+    }
+
+    /// The worker's hand takes `block` where it is now: a weld from the palm, with contacts
+    /// between the two off (the hand's shapes are a coarse envelope; a real hand's fingers
+    /// wrap the brick). Nothing happens without a hand in the cell.
+    pub fn worker_grab(&mut self, block: usize) {
+        self.worker_release();
+        let (Some(hand), Some(b)) = (&self.hand, self.blocks.get(block)) else {
+            return;
+        };
+        let (Some(hb), Some(bb)) = (
+            self.physics.bodies.get(hand.body),
+            self.physics.bodies.get(b.body),
+        ) else {
+            return;
+        };
+        let frame1 = hb.position().inverse() * *bb.position();
+        let joint = FixedJointBuilder::new()
+            .local_frame1(frame1)
+            .local_frame2(Pose::IDENTITY)
+            .contacts_enabled(false);
+        let h = self
+            .physics
+            .impulse_joints
+            .insert(hand.body, b.body, joint, true);
+        self.worker_grasp = Some((block, h));
+    }
+
+    pub fn worker_release(&mut self) {
+        if let Some((_, h)) = self.worker_grasp.take() {
+            self.physics.impulse_joints.remove(h, true);
+        }
+    }
+
+    /// The block the worker's hand holds, if any.
+    pub fn worker_holds(&self) -> Option<usize> {
+        self.worker_grasp.map(|(b, _)| b)
     }
 
     /// The block welded to the hand, if any.
