@@ -55,4 +55,5 @@ pub mod sim;
 pub mod study;
 pub mod task;
 pub mod twin;
+pub mod viz;
 pub mod world;
