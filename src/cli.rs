@@ -100,37 +100,60 @@ pub enum Command {
     /// summary.csv and boxplot.png. A rerun skips episodes already in DIR/episodes.csv.
     Study(StudyArgs),
     /// Run an episode in the physics twin: the executive, the behavior tree and the simulated
-    /// Panda at 1 kHz in the Rapier cell.
-    Run {
-        /// The task file; the nine-brick wall by default.
-        #[arg(default_value = "tasks/wall.toml")]
-        file: PathBuf,
-        /// The robot builds the job alone (every task must allow the robot).
-        #[arg(long)]
-        robot_only: bool,
-        /// Seeds the block start jitter and the IK restarts.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Print one JSON object instead of the log and summary.
-        #[arg(long)]
-        json: bool,
-        /// The worker's hand: `recorded:PATH` (CSV or JSON lines of tracker poses) or
-        /// `live[:ADDR]` (JSON lines over UDP; ADDR defaults to assets/cell.toml's). With
-        /// --robot-only the hand does no tasks; the robot evades it.
-        #[arg(long, value_name = "SOURCE")]
-        human: Option<String>,
-        /// Give up after this much simulated time (s).
-        #[arg(long, value_name = "SECONDS", default_value_t = 900.0)]
-        max_time: f64,
-        /// The cell config: tracker calibration, pose checks, live address.
-        #[arg(long, value_name = "FILE", default_value = "assets/cell.toml")]
-        cell: PathBuf,
-    },
+    /// Panda at 1 kHz in the Rapier cell, recorded for the rerun viewer.
+    Run(RunArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// `tandem run`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// The task file; the nine-brick wall by default.
+    #[arg(default_value = "tasks/wall.toml")]
+    pub file: PathBuf,
+    /// The robot builds the job alone (every task must allow the robot).
+    #[arg(long)]
+    pub robot_only: bool,
+    /// Seeds the block start jitter, the IK restarts and the simulated worker.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object instead of the log and summary.
+    #[arg(long)]
+    pub json: bool,
+    /// The worker: `synthetic` (the default: a simulated worker who does the human's tasks),
+    /// `recorded:PATH` (CSV or JSON lines of tracker poses) or `live[:ADDR]` (JSON lines over
+    /// UDP; ADDR defaults to assets/cell.toml's). A recorded or live hand does no tasks, so it
+    /// goes with --robot-only; the robot evades it.
+    #[arg(long, value_name = "SOURCE")]
+    pub human: Option<String>,
+    /// Give up after this much simulated time (s).
+    #[arg(long, value_name = "SECONDS", default_value_t = 900.0)]
+    pub max_time: f64,
+    /// The cell config: tracker calibration, pose checks, live address.
+    #[arg(long, value_name = "FILE", default_value = "assets/cell.toml")]
+    pub cell: PathBuf,
+    /// Write the rerun recording here.
+    #[arg(long, value_name = "PATH", default_value = "episode.rrd", conflicts_with_all = ["connect", "no_rrd"])]
+    pub rrd: PathBuf,
+    /// Stream to a running rerun viewer instead of a file (default URL: the viewer's own,
+    /// rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = crate::viz::DEFAULT_CONNECT_URL)]
+    pub connect: Option<String>,
+    /// Record nothing.
+    #[arg(long)]
+    pub no_rrd: bool,
+    /// How often the simulated worker, when idle, reaches into the shared storage for no task
+    /// (per minute, at random times); the robot must evade each reach.
+    #[arg(long, value_name = "N", default_value_t = 0.0)]
+    pub reaches_per_minute: f64,
+    /// Also write the hand's poses as the tracker would have given them (CSV at 60 Hz,
+    /// through the inverse of assets/cell.toml's calibration), for `--human recorded:PATH`.
+    #[arg(long, value_name = "PATH")]
+    pub record_hand: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -378,23 +401,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
                 json,
             })
         }
-        Command::Run {
-            file,
-            robot_only,
-            seed,
-            json,
-            human,
-            max_time,
-            cell,
-        } => twin::run(
-            &file,
-            robot_only,
-            seed,
-            json,
-            human.as_deref(),
-            max_time,
-            &cell,
-        ),
+        Command::Run(args) => twin::run(&args),
         Command::Bench {
             what:
                 BenchCommand::Twin {

@@ -10,9 +10,11 @@ use crate::human::{HandSource, TrackingConfig};
 use crate::robot::kinematics::{self, IkOptions};
 use crate::robot::panda;
 use crate::task;
+use crate::twin::telemetry::{HandTrace, NoTelemetry, Tee, Telemetry};
 use crate::twin::{self, TwinConfig, TwinReport};
+use crate::viz;
 
-use super::CliError;
+use super::{CliError, RunArgs};
 
 impl From<twin::TwinError> for CliError {
     fn from(e: twin::TwinError) -> Self {
@@ -44,59 +46,133 @@ fn hand_source(spec: &str, cell: &Path) -> Result<(Box<dyn HandSource>, bool), C
         let source = LiveSource::bind(&address, config).map_err(source_error)?;
         return Ok((Box::new(source), true));
     }
-    if spec == "synthetic" {
-        return Err(CliError::bad_input(
-            "the synthetic worker is not built yet; use --human recorded:PATH or live[:ADDR]",
-        ));
-    }
     Err(CliError::bad_input(format!(
         "--human `{spec}`: expected recorded:PATH, live or live:ADDR"
     )))
 }
 
-/// `tandem run FILE --robot-only [--human SOURCE]`.
-pub fn run(
-    file: &Path,
-    robot_only: bool,
-    seed: u64,
-    json: bool,
-    human: Option<&str>,
-    max_time: f64,
-    cell: &Path,
-) -> Result<(), CliError> {
-    let set = task::load(file)?;
+/// `tandem run [FILE] [--robot-only] [--human SOURCE] [--rrd PATH | --connect [URL] | --no-rrd]`.
+pub fn run(args: &RunArgs) -> Result<(), CliError> {
+    let set = task::load(&args.file)?;
+    let max_time = args.max_time;
     if !(max_time.is_finite() && max_time > 0.0) {
         return Err(CliError::bad_input(format!(
             "--max-time {max_time}: give a positive number of seconds"
         )));
     }
     let mut config = TwinConfig {
-        seed,
+        seed: args.seed,
         max_time,
         ..TwinConfig::default()
     };
-    if !robot_only {
-        if human.is_some_and(|h| h != "synthetic") {
-            return Err(CliError::bad_input(
-                "a collaborative episode has the simulated worker (--human synthetic); a \
-                 recorded or live hand does no tasks, so use it with --robot-only",
-            ));
-        }
-        let report = twin::run_collaborative(&set, &config, WorkerConfig::default())?;
-        return finish(&set.name, &report, json, "collaborative episode");
+    let human = args.human.as_deref().unwrap_or("synthetic");
+    if !args.robot_only && human != "synthetic" {
+        return Err(CliError::bad_input(
+            "a collaborative episode has the simulated worker (--human synthetic); a \
+             recorded or live hand does no tasks, so use it with --robot-only",
+        ));
     }
-    let mut source = match human {
-        Some(spec) => {
-            let (source, live) = hand_source(spec, cell)?;
-            // Live poses arrive in wall time, so the episode must not run ahead of it.
-            config.pace_real_time = live;
-            Some(source)
+    let sink = if args.no_rrd {
+        None
+    } else if let Some(url) = &args.connect {
+        Some(viz::Sink::Connect(url.clone()))
+    } else {
+        Some(viz::Sink::File(args.rrd.clone()))
+    };
+    let name = format!(
+        "{} seed {}{}",
+        set.name,
+        args.seed,
+        if args.robot_only { " (robot only)" } else { "" }
+    );
+    let mut recorder = match &sink {
+        Some(sink) => Some(viz::Recorder::new(sink, &name).map_err(viz_error)?),
+        None => None,
+    };
+    let mut trace = match &args.record_hand {
+        Some(_) => {
+            let config =
+                TrackingConfig::load(&args.cell).map_err(|e| CliError::bad_input(e.to_string()))?;
+            Some(HandTrace::new(config.calibration, 60.0))
         }
         None => None,
     };
-    let hand = source.as_mut().map(|s| s.as_mut() as &mut dyn HandSource);
-    let report = twin::run_robot_only_with(&set, &config, hand)?;
-    finish(&set.name, &report, json, "robot-only episode")
+    let mut none = NoTelemetry;
+    let mut receivers: Vec<&mut dyn Telemetry> = Vec::new();
+    if let Some(r) = recorder.as_mut() {
+        receivers.push(r);
+    }
+    if let Some(t) = trace.as_mut() {
+        receivers.push(t);
+    }
+    if receivers.is_empty() {
+        receivers.push(&mut none);
+    }
+    let mut tee = Tee(receivers);
+    let telemetry: &mut dyn Telemetry = &mut tee;
+    let (report, kind) = if !args.robot_only {
+        let rate = args.reaches_per_minute;
+        if !(rate.is_finite() && rate >= 0.0) {
+            return Err(CliError::bad_input(format!(
+                "--reaches-per-minute {rate}: give a number of reaches per minute, 0 or more"
+            )));
+        }
+        let human = twin::Human::Worker(WorkerConfig {
+            reaches_per_minute: rate,
+            ..WorkerConfig::default()
+        });
+        let report = twin::run_episode_with(&set, &config, human, telemetry)?;
+        (report, "collaborative episode")
+    } else {
+        let mut source = match args.human.as_deref() {
+            Some(spec) if spec != "synthetic" => {
+                let (source, live) = hand_source(spec, &args.cell)?;
+                // Live poses arrive in wall time, so the episode must not run ahead of it.
+                config.pace_real_time = live;
+                Some(source)
+            }
+            Some(_) => {
+                return Err(CliError::bad_input(
+                    "--robot-only has no worker doing tasks; give --human recorded:PATH or \
+                     live[:ADDR] for a hand to evade, or leave --human out",
+                ));
+            }
+            None => None,
+        };
+        let human = match source.as_mut() {
+            Some(s) => twin::Human::Hand(s.as_mut() as &mut dyn HandSource),
+            None => twin::Human::Absent,
+        };
+        let report = twin::run_episode_with(&set, &config, human, telemetry)?;
+        (report, "robot-only episode")
+    };
+    drop(tee);
+    if let (Some(path), Some(trace)) = (&args.record_hand, &trace) {
+        std::fs::write(path, trace.recording().to_csv()).map_err(|e| CliError {
+            code: 1,
+            message: format!("cannot write the hand recording {}: {e}", path.display()),
+        })?;
+    }
+    if let Some(r) = recorder {
+        r.close().map_err(viz_error)?;
+        if let Some(viz::Sink::File(path)) = &sink
+            && !args.json
+        {
+            eprintln!(
+                "recording: {} (open it with `rerun {}`)",
+                path.display(),
+                path.display()
+            );
+        }
+    }
+    finish(&set.name, &report, args.json, kind)
+}
+
+fn viz_error(e: viz::VizError) -> CliError {
+    CliError {
+        code: 1,
+        message: e.to_string(),
+    }
 }
 
 /// Prints the report and turns an unfinished episode into a non-zero exit.
@@ -207,6 +283,8 @@ pub fn bench(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> 
     let set = task::load(file)?;
     let mut rtf = Vec::new();
     let mut step_us = Vec::new();
+    let mut log_share = Vec::new();
+    let mut rrd_mb = Vec::new();
     let mut rows = Vec::new();
     for seed in 0..runs as u64 {
         let config = TwinConfig {
@@ -214,12 +292,35 @@ pub fn bench(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> 
             ..TwinConfig::default()
         };
         let r = twin::run_robot_only(&set, &config)?;
+        // The same episode again, recorded: the physics is deterministic, so the difference in
+        // wall time is what logging costs.
+        std::fs::create_dir_all("target/bench-twin").map_err(|e| CliError {
+            code: 1,
+            message: format!("target/bench-twin: {e}"),
+        })?;
+        let path = std::path::PathBuf::from(format!("target/bench-twin/seed{seed}.rrd"));
+        let mut recorder =
+            viz::Recorder::new(&viz::Sink::File(path.clone()), &set.name).map_err(viz_error)?;
+        let started = Instant::now();
+        let recorded = twin::run_episode_with(&set, &config, twin::Human::Absent, &mut recorder)?;
+        recorder.close().map_err(viz_error)?;
+        let wall_recorded = started.elapsed().as_secs_f64();
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        if recorded.makespan_s != r.makespan_s {
+            eprintln!("seed {seed}: the recorded run differs from the plain one");
+        }
         eprintln!(
-            "seed {seed}: {:.1}x real time, {} of {} done",
-            r.real_time_factor, r.tasks_done, r.tasks_total
+            "seed {seed}: {:.1}x real time, {} of {} done; recorded: {:.1}x, {:.1} MB",
+            r.real_time_factor,
+            r.tasks_done,
+            r.tasks_total,
+            recorded.sim_time_s / wall_recorded,
+            bytes as f64 / 1e6
         );
         step_us.push(r.wall_s / (r.sim_time_s / config.dt) * 1e6);
         rtf.push(r.real_time_factor);
+        log_share.push(100.0 * (wall_recorded - r.wall_s).max(0.0) / wall_recorded);
+        rrd_mb.push(bytes as f64 / 1e6);
         rows.push(r);
     }
     let mut arm = kinematics::Arm::panda();
@@ -252,6 +353,11 @@ pub fn bench(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> 
     };
     row("real-time factor (x)", &rtf);
     row("wall time per 1 ms step (us)", &step_us);
+    row("logging share of recorded wall time (%)", &log_share);
+    row(
+        &format!("recording size (MB), {} tasks", set.tasks.len()),
+        &rrd_mb,
+    );
     let makespans: Vec<f64> = rows.iter().filter_map(|r| r.makespan_s).collect();
     row("makespan (s)", &makespans);
     let limit_use: Vec<f64> = rows.iter().map(|r| r.max_joint_limit_use).collect();

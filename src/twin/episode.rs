@@ -15,10 +15,11 @@ use rand_chacha::ChaCha8Rng;
 
 use super::observer::{Observer, Work};
 use super::skills::{RobotSkills, Scene, SkillConfig};
+use super::telemetry::{ExecutiveView, NoTelemetry, Telemetry, TickView};
 use crate::bt::{Blackboard, DueTask, RobotTree};
 use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed};
 use crate::human::HandSource;
-use crate::human::synthetic::{SyntheticWorker, WorkerConfig};
+use crate::human::synthetic::{RobotSeen, SyntheticWorker, WorkerConfig};
 use crate::robot::driver::Stop as _;
 use crate::robot::kinematics::RobotModel;
 use crate::robot::sim_arm::{LimitUse, SimArm};
@@ -135,6 +136,10 @@ pub struct TwinReport {
     pub hand_notes: Vec<String>,
     /// Tasks completed by each agent.
     pub tasks_by_agent: std::collections::BTreeMap<String, usize>,
+    /// Unscheduled reaches of the simulated worker into the shared storage.
+    pub worker_reaches: u32,
+    /// Ticks the simulated worker held its hand still because the robot was close.
+    pub worker_held_ticks: u64,
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.
@@ -180,6 +185,16 @@ pub fn run_episode(
     set: &TaskSet,
     config: &TwinConfig,
     human: Human<'_>,
+) -> Result<TwinReport, TwinError> {
+    run_episode_with(set, config, human, &mut NoTelemetry)
+}
+
+/// One episode in the physics cell, shown to `telemetry` as it runs (the rerun recording).
+pub fn run_episode_with(
+    set: &TaskSet,
+    config: &TwinConfig,
+    human: Human<'_>,
+    telemetry: &mut dyn Telemetry,
 ) -> Result<TwinReport, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
     if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
@@ -262,6 +277,9 @@ pub fn run_episode(
         [area.min[0] - 0.05, area.min[1] - 0.05, area.min[2]],
         [area.max[0] + 0.05, area.max[1] + 0.05, 0.35],
     );
+    telemetry.start(&set, &cell);
+    // The worker sees the robot with a tick's delay.
+    let mut seen: Option<RobotSeen> = None;
     let mut next_update = 0.0;
     let mut done_at: Option<f64> = None;
     let mut steps: u64 = 0;
@@ -314,6 +332,7 @@ pub fn run_episode(
         }
         if !pending.is_empty() || now >= next_update {
             let events = std::mem::take(&mut pending);
+            let logged_before = executive.log().len();
             let decision = executive.update(now, &events)?;
             for c in &decision.commands {
                 dispatch(
@@ -329,9 +348,27 @@ pub fn run_episode(
             }
             let wake = decision.wake_at.unwrap_or(f64::INFINITY);
             next_update = (now + config.executive_period).min(wake.max(now + config.dt));
+            let stats = executive.policy().stats();
             if report.planned_makespan_s.is_none() {
-                report.planned_makespan_s = executive.policy().stats().first_makespan;
+                report.planned_makespan_s = stats.first_makespan;
             }
+            let new_entries: Vec<(f64, String)> = executive.log()[logged_before..]
+                .iter()
+                .map(|l| {
+                    let text = crate::executive::Describe(&set, l).to_string();
+                    (l.time, text)
+                })
+                .collect();
+            telemetry.executive(&ExecutiveView {
+                time: now,
+                step: steps,
+                set: &set,
+                job: executive.job(),
+                plan: executive.policy().plan(),
+                tick: executive.policy().tick(),
+                stats: &stats,
+                new_entries: &new_entries,
+            });
         }
         if executive.job().all_done() && done_at.is_none() {
             done_at = Some(now);
@@ -354,28 +391,34 @@ pub fn run_episode(
             let may_enter = !approach.contains(tcp)
                 && w.progress()
                     .is_none_or(|p| predecessors_placed(&set, executive.job(), p.task));
-            w.advance(now, config.dt, &mut cell, may_enter);
+            w.advance(now, config.dt, &mut cell, may_enter, seen);
         }
         let source: Option<&mut dyn HandSource> = match (&mut worker, hand.as_deref_mut()) {
             (Some(w), _) => Some(w),
             (None, h) => h,
         };
+        let mut separation = None;
+        let mut hand_state = None;
         if let Some(source) = source {
-            let state = source.sample(now);
+            let state = hand_state.insert(source.sample(now));
             if let Some(p) = state.pose() {
                 cell.place_hand(p);
             } else {
                 report.hand_unknown_ticks += 1;
             }
             let closest = cell.hand_separation();
-            let separation = closest.as_ref().map(|s| s.distance);
+            separation = closest.as_ref().map(|s| s.distance);
+            seen = separation.map(|distance| RobotSeen {
+                distance,
+                speed: cell.robot_speed(),
+            });
             if let Some(sep) = &closest
                 && report.min_separation_m.is_none_or(|m| sep.distance < m)
             {
                 report.min_separation_m = Some(sep.distance);
                 report.min_separation_at = Some((now, sep.link.clone()));
             }
-            let verdict = monitor.update(now, &state, &shared, separation, cell.robot_speed());
+            let verdict = monitor.update(now, state, &shared, separation, cell.robot_speed());
             bb.human_near = verdict.is_some();
             match (verdict, report.evasions.last_mut()) {
                 (Some(_), Some(last)) if last.1 >= now - 1.5 * config.dt => last.1 = now,
@@ -389,7 +432,18 @@ pub fn run_episode(
         cell.step();
         skills.arm.sense(&cell);
         steps += 1;
+        telemetry.tick(&TickView {
+            time: steps as f64 * config.dt,
+            step: steps,
+            cell: &cell,
+            tcp,
+            separation,
+            hand: hand_state.as_ref(),
+            evading: bb.human_near,
+            joint_limit_use: skills.arm.limit_use().max(),
+        });
     }
+    telemetry.finish(steps as f64 * config.dt);
     report.wall_s = wall.elapsed().as_secs_f64();
     report.sim_time_s = steps as f64 * config.dt;
     report.real_time_factor = report.sim_time_s / report.wall_s.max(1e-9);
@@ -430,6 +484,10 @@ pub fn run_episode(
     }
     if let Some(source) = hand {
         report.hand_notes = source.take_notes();
+    }
+    if let Some(w) = &worker {
+        report.worker_reaches = w.reaches;
+        report.worker_held_ticks = w.held_ticks;
     }
     for task in executive.job().tasks() {
         if let crate::executive::job::Status::Done { agent } = task.status {

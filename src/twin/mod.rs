@@ -6,8 +6,9 @@ pub mod episode;
 pub mod observer;
 pub mod safety;
 pub mod skills;
+pub mod telemetry;
 
 pub use episode::{
-    Human, TwinConfig, TwinError, TwinReport, run_collaborative, run_episode, run_robot_only,
-    run_robot_only_with,
+    Human, TwinConfig, TwinError, TwinReport, run_collaborative, run_episode, run_episode_with,
+    run_robot_only, run_robot_only_with,
 };
