@@ -54,17 +54,27 @@ pub struct WorkerConfig {
     pub response_delay: (f64, f64),
     /// Seconds the hand dwells to close on a block or to open.
     pub grip_time: f64,
+    /// How often a worker at rest (idle, or waiting for the plate) reaches into the shared
+    /// storage for no task (per minute,
+    /// Poisson): the unscheduled intrusions the robot must evade. 0 means never.
+    pub reaches_per_minute: f64,
+    /// A person does not move their hand into a moving robot: the worker holds its hand still
+    /// while the robot is nearer than this (m) and moving, and goes on once it is not.
+    /// `None` models a worker who never looks (the robot's evasion alone keeps the distance).
+    pub keep_clear: Option<f64>,
 }
 
 impl Default for WorkerConfig {
     fn default() -> Self {
         WorkerConfig {
-            rest: [0.85, -0.72, 0.25],
+            rest: [0.95, -0.85, 0.25],
             lift: 0.08,
             clearance: 0.002,
             max_speed: 0.6,
             response_delay: (0.5, 2.0),
             grip_time: 0.3,
+            reaches_per_minute: 0.0,
+            keep_clear: Some(0.15),
         }
     }
 }
@@ -116,6 +126,35 @@ pub struct SyntheticWorker {
     palm: Pose,
     /// Tasks done, in order.
     pub done: Vec<TaskIdx>,
+    /// An unscheduled reach into the shared storage under way.
+    excursion: Option<Excursion>,
+    /// Draws of the reaches, apart from the tasks' so that adding reaches leaves the task
+    /// durations and answers of a seed as they were.
+    reach_rng: ChaCha8Rng,
+    /// Reaches started so far.
+    pub reaches: u32,
+    /// Ticks the worker held its hand still because the robot was close.
+    pub held_ticks: u64,
+}
+
+/// What the worker sees of the robot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotSeen {
+    /// From the hand to the nearest robot link (m).
+    pub distance: f64,
+    /// The fastest robot link (m/s).
+    pub speed: f64,
+}
+
+/// Below this link speed (m/s) the worker takes the robot for standing still.
+const ROBOT_STILL: f64 = 0.02;
+
+/// A reach into the shared storage and back, for no task.
+#[derive(Clone, Debug)]
+struct Excursion {
+    segments: VecDeque<Segment>,
+    from: Pose,
+    started: f64,
 }
 
 fn min_jerk(s: f64) -> f64 {
@@ -157,6 +196,10 @@ impl SyntheticWorker {
             palm: palm_at(x, y, z, std::f64::consts::FRAC_PI_2),
             config,
             done: Vec::new(),
+            excursion: None,
+            reach_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x07ea_c4e5),
+            reaches: 0,
+            held_ticks: 0,
         }
     }
 
@@ -218,7 +261,17 @@ impl SyntheticWorker {
     /// One tick: answers due offers, starts the next task, moves the hand, takes and lets go
     /// of blocks in `cell`. `may_enter` says whether the worker may start on the area now: the
     /// robot is away from it and the blocks the task builds on are in place.
-    pub fn advance(&mut self, now: f64, dt: f64, cell: &mut Cell, may_enter: bool) {
+    ///
+    /// `robot` is what the worker sees of the robot (last tick's); see
+    /// [`WorkerConfig::keep_clear`].
+    pub fn advance(
+        &mut self,
+        now: f64,
+        dt: f64,
+        cell: &mut Cell,
+        may_enter: bool,
+        robot: Option<RobotSeen>,
+    ) {
         let (due, later): (Vec<_>, Vec<_>) = self.offers.drain(..).partition(|(t, _, _)| *t <= now);
         self.offers = later;
         for (time, task, accept) in due {
@@ -226,6 +279,36 @@ impl SyntheticWorker {
             if accept {
                 self.assign(task);
             }
+        }
+        // A robot that is moving near the hand is getting out of the way (it evades whenever
+        // the hand is within its protective distance): wait for it. A robot standing still is
+        // passed, as a person passes a machine that has stopped.
+        let hold = robot.is_some_and(|seen| {
+            seen.speed > ROBOT_STILL
+                && self
+                    .config
+                    .keep_clear
+                    .is_some_and(|clear| seen.distance < clear)
+        });
+        if hold {
+            // Everything the hand does waits a tick: the moves are timed from their starts.
+            self.held_ticks += 1;
+            if let Some(job) = &mut self.job {
+                job.started += dt;
+            }
+            if let Some(ex) = &mut self.excursion {
+                ex.started += dt;
+            }
+            if self.job.is_some() || self.excursion.is_some() {
+                return;
+            }
+        }
+        // Idle, or at rest waiting for the plate, the worker may reach into the shared storage.
+        let at_rest = self.job.as_ref().is_none_or(|j| {
+            !j.waited && j.segments.front().is_some_and(|s| s.then == Act::WaitForArea)
+        });
+        if at_rest && self.advance_excursion(now, cell) {
+            return;
         }
         if self.job.is_none()
             && let Some(task) = self.queue.pop_front()
@@ -276,6 +359,73 @@ impl SyntheticWorker {
             job.started = now;
             job.segments.pop_front();
         }
+    }
+
+    /// An idle worker's unscheduled reach into the shared storage: started at random (a
+    /// Poisson process of `reaches_per_minute`), to a point above the bricks there, a dwell,
+    /// and back to rest. Returns whether the hand is on such a reach (tasks wait for its end).
+    fn advance_excursion(&mut self, now: f64, cell: &mut Cell) -> bool {
+        if self.excursion.is_none() {
+            let rate = self.config.reaches_per_minute / 60.0;
+            let dt = cell.dt;
+            if rate.is_nan()
+                || rate <= 0.0
+                || (self.job.is_none() && !self.queue.is_empty())
+                || self.reach_rng.random::<f64>() >= rate * dt
+            {
+                return false;
+            }
+            let Some(zone) = cell.zone(crate::world::cell::SHARED_STORAGE) else {
+                return false;
+            };
+            let (lo, hi) = (zone.min, zone.max);
+            // Over the bricks, not over the robot's base at the zone's inner edge.
+            let x = self.reach_rng.random_range((lo[0] + 0.09).min(hi[0] - 0.03)..hi[0] - 0.02);
+            let y = self.reach_rng.random_range(lo[1] + 0.02..hi[1] - 0.02);
+            // Above the bricks that lie there (at most 0.05 m tall), as a careful hand would.
+            let z = self.reach_rng.random_range(0.10..0.16);
+            let target = palm_at(x, y, z, std::f64::consts::FRAC_PI_2);
+            let [rx, ry, rz] = self.config.rest;
+            let rest = palm_at(rx, ry, rz, std::f64::consts::FRAC_PI_2);
+            let travel = (target.translation.vector - self.palm.translation.vector).norm()
+                / self.config.max_speed
+                * self.reach_rng.random_range(1.0..1.5);
+            let dwell = self.reach_rng.random_range(0.5..1.5);
+            let back = (rest.translation.vector - target.translation.vector).norm()
+                / self.config.max_speed
+                * self.reach_rng.random_range(1.0..1.5);
+            let segment = |to: Pose, duration: f64| Segment {
+                to,
+                duration,
+                then: Act::None,
+            };
+            self.excursion = Some(Excursion {
+                segments: VecDeque::from([
+                    segment(target, travel),
+                    segment(target, dwell),
+                    segment(rest, back),
+                ]),
+                from: self.palm,
+                started: now,
+            });
+            self.reaches += 1;
+        }
+        let Some(ex) = &mut self.excursion else {
+            return false;
+        };
+        let Some(seg) = ex.segments.front() else {
+            self.excursion = None;
+            return false;
+        };
+        let s = ((now - ex.started) / seg.duration.max(1e-9)).min(1.0);
+        self.palm = interpolate(&ex.from, &seg.to, s);
+        cell.place_hand(&self.palm);
+        if s >= 1.0 {
+            ex.from = seg.to;
+            ex.started = now;
+            ex.segments.pop_front();
+        }
+        true
     }
 
     /// The moves for `task`, timed from its drawn phase durations.

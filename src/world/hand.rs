@@ -1,6 +1,9 @@
 //! The worker's hand in the physics: a kinematic body, palm and fingers as primitives, moved
-//! by a [`HandSource`](crate::human::HandSource) each tick. It pushes blocks and the robot's
-//! links and is not pushed back, as a real hand would not yield to a 3D-printed brick.
+//! by a [`HandSource`](crate::human::HandSource) each tick. It pushes the robot's links and is
+//! not pushed back. It passes through blocks: a person's hand is compliant and careful with
+//! bricks, while a kinematic body (infinite mass) that grazes one launches it. In a
+//! collaborative seed the hand brushing the wall threw a brick 183 m. A block the worker
+//! holds moves with the palm through a weld (`Cell::worker_grab`).
 //!
 //! The palm frame: origin at the palm's centre, x towards the fingertips, z out of the back of
 //! the hand. The fingers are straight, as a reaching hand's are.
@@ -8,7 +11,7 @@
 use rapier3d::prelude::*;
 
 use super::convert;
-use super::robot::{BLOCK_GROUP, HAND_GROUP, ROBOT_GROUP, RobotBody};
+use super::robot::{HAND_GROUP, ROBOT_GROUP, RobotBody};
 
 /// Palm half-extents (m): 9 cm long, 8.5 cm wide, 3 cm thick, an adult's.
 const PALM_HALF: [f32; 3] = [0.045, 0.0425, 0.015];
@@ -58,11 +61,7 @@ impl HandBody {
         let body = physics.bodies.insert(
             RigidBodyBuilder::kinematic_position_based().pose(convert::pose_to_physics(pose)),
         );
-        let groups = InteractionGroups::new(
-            HAND_GROUP,
-            ROBOT_GROUP | BLOCK_GROUP,
-            InteractionTestMode::And,
-        );
+        let groups = InteractionGroups::new(HAND_GROUP, ROBOT_GROUP, InteractionTestMode::And);
         let PhysicsWorld {
             bodies, colliders, ..
         } = physics;
