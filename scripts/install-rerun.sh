@@ -7,5 +7,8 @@ if rerun --version 2>/dev/null | grep -q "0\.36\.3"; then
 else
     python3 -m pip install --quiet --disable-pip-version-check "rerun-sdk==0.36.3" pyarrow numpy
 fi
+# `python3 -m pip` skips pyenv's rehash hook; the CLI lands in the interpreter's scripts dir.
+command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
+PATH="$(python3 -c 'import sysconfig; print(sysconfig.get_path("scripts"))'):$PATH"
 rerun analytics disable >/dev/null 2>&1 || true
 rerun --version

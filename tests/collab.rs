@@ -1,43 +1,58 @@
 //! The collaborative wall in the physics twin: the robot and the simulated worker share the
-//! job as the executive allocates it.
+//! job as the executive allocates it, and the worker also reaches into the shared storage at
+//! random times for no task.
 
 use std::path::Path;
 
+use tandem::human::synthetic::WorkerConfig;
 use tandem::twin::{TwinConfig, TwinReport};
 
-/// The collaborative wall with the simulated worker, in 20 seeds (two at a time): every task
-/// is done, every brick ends within 5 mm and 5° of its goal, and the hand never comes within
-/// 0.10 m of the robot. About 90 s in release on two cores.
+/// The bar: 100 randomised collaborative episodes (seeds 0-99; seed S's worker also
+/// reaches into the shared storage unasked, at random times, S mod 5 times a minute). Every
+/// task is done, every brick ends within 5 mm and 5° of its goal (none off the table), and the
+/// hand never comes within 0.10 m of the robot. About 10 minutes in release on two cores:
+/// `cargo test --release --test collab -- --ignored --nocapture`.
 ///
-/// Not met yet, so `.ci/run` does not run it: in the last measurement all 20 seeds finished
-/// every task, but in 9 seeds one brick ended off its goal and in 3 the hand came within
-/// 0.071-0.074 m (during an evasion). `cargo test --release --test collab -- --ignored --nocapture`.
+/// Not met yet, so `.ci/run` leaves it out. In the last sweep of seeds 0-39, 38 finished
+/// every task with every brick on its goal; in seed 29 the robot laying a top-row brick
+/// knocked its neighbour off and the repairs cascaded, and in two seeds the hand came within
+/// 0.099-0.100 m of the robot's base during a reach.
 #[test]
 #[ignore = "the issue's collaborative bar, not met yet; see the doc comment"]
-fn twenty_seeds_of_the_collaborative_wall_keep_the_hand_clear() {
-    use tandem::human::synthetic::WorkerConfig;
+fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_clear() {
     let set = tandem::task::load(Path::new("tasks/wall.toml")).expect("wall.toml loads");
-    let seeds: Vec<u64> = (0..20).collect();
-    let reports: Vec<(u64, TwinReport)> = std::thread::scope(|scope| {
+    // TANDEM_COLLAB_SEEDS=3,17 runs only those seeds (to look at one).
+    let seeds: Vec<u64> = match std::env::var("TANDEM_COLLAB_SEEDS") {
+        Ok(list) => list
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect(),
+        Err(_) => (0..100).collect(),
+    };
+    let reports: Vec<(u64, f64, TwinReport)> = std::thread::scope(|scope| {
         let halves: Vec<_> = seeds
-            .chunks(10)
+            .chunks(seeds.len().div_ceil(2).max(1))
             .map(|chunk| {
                 let set = &set;
                 scope.spawn(move || {
                     chunk
                         .iter()
                         .map(|&seed| {
+                            // 0 to 4 reaches a minute, so that `tandem run --seed S
+                            // --reaches-per-minute R` repeats an episode.
+                            let rate = (seed % 5) as f64;
                             let config = TwinConfig {
                                 seed,
+                                max_time: 300.0,
                                 ..TwinConfig::default()
                             };
-                            let r = tandem::twin::run_collaborative(
-                                set,
-                                &config,
-                                WorkerConfig::default(),
-                            )
-                            .expect("episode runs");
-                            (seed, r)
+                            let worker = WorkerConfig {
+                                reaches_per_minute: rate,
+                                ..WorkerConfig::default()
+                            };
+                            let r = tandem::twin::run_collaborative(set, &config, worker)
+                                .expect("episode runs");
+                            (seed, rate, r)
                         })
                         .collect::<Vec<_>>()
                 })
@@ -48,25 +63,39 @@ fn twenty_seeds_of_the_collaborative_wall_keep_the_hand_clear() {
             .flat_map(|h| h.join().expect("no panic"))
             .collect()
     });
-    for (seed, r) in &reports {
+    for (seed, rate, r) in &reports {
         eprintln!(
-            "seed {seed}: makespan {:?} s (plan {:?}), by agent {:?}, rejections {}, min separation {:.3} m at {:?}, worst {:.1} mm {:.2} deg",
+            "seed {seed}: makespan {:?} s (plan {:?}), by agent {:?}, rejections {}, reaches {} ({rate:.1}/min), min separation {:.3} m at {:?}, worst {:.1} mm {:.2} deg",
             r.makespan_s,
             r.planned_makespan_s,
             r.tasks_by_agent,
             r.rejections,
+            r.worker_reaches,
             r.min_separation_m.unwrap_or(f64::NAN),
             r.min_separation_at,
             r.worst_goal_distance_m * 1000.0,
             r.worst_goal_angle_deg
         );
     }
-    for (seed, r) in &reports {
+    let reached: u32 = reports.iter().map(|(_, _, r)| r.worker_reaches).sum();
+    if seeds.len() == 100 {
+        assert!(
+            reached > 100,
+            "the workers reached into the shared storage {reached} times"
+        );
+    }
+    for (seed, _, r) in &reports {
         assert!(!r.timed_out, "seed {seed}: timed out");
         assert_eq!(r.tasks_done, r.tasks_total, "seed {seed}");
         assert_eq!(r.blocks_off_table, 0, "seed {seed}");
         assert!(r.faults.is_empty(), "seed {seed}: {:?}", r.faults);
         assert_eq!(r.blocks_at_goal, r.tasks_total, "seed {seed}");
+        assert!(
+            r.worst_goal_distance_m <= 0.005 && r.worst_goal_angle_deg <= 5.0,
+            "seed {seed}: {:.1} mm, {:.2} deg",
+            r.worst_goal_distance_m * 1000.0,
+            r.worst_goal_angle_deg
+        );
         let sep = r.min_separation_m.expect("a hand in the cell");
         assert!(sep >= 0.10, "seed {seed}: the hand came within {sep:.3} m");
     }

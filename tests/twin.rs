@@ -186,3 +186,148 @@ fn recording_of(
         .collect();
     tandem::human::recorded::Recording { samples }
 }
+
+/// The live-source bar, in an episode: a tracker streams good poses over loopback UDP
+/// (the palm well away from the robot), then stops, then sends NaN, then good poses again. On
+/// every tick that the live source reports the hand unknown, the robot is evading in that same
+/// tick; once good poses are back it resumes and lays its brick.
+///
+/// The sender is driven by the episode's clock (it sends each tick's datagram just before the
+/// source reads), so the test does not depend on the machine's speed.
+#[test]
+fn the_robot_evades_in_the_tick_live_poses_stop_or_turn_nan_and_resumes_after() {
+    use std::net::UdpSocket;
+    use tandem::human::live::LiveSource;
+    use tandem::human::{HandSource, HandState, TrackingConfig, Unknown};
+    use tandem::twin::telemetry::{ExecutiveView, Telemetry, TickView};
+
+    /// Good poses until 1.0 s, silence until 2.0 s, NaN until 3.0 s, good poses after, at
+    /// 100 Hz of the episode's clock.
+    struct ScriptedTracker {
+        live: LiveSource,
+        sender: UdpSocket,
+        next_send: f64,
+    }
+    impl HandSource for ScriptedTracker {
+        fn sample(&mut self, t: f64) -> HandState {
+            if t + 1e-9 >= self.next_send {
+                self.next_send += 0.01;
+                let x = if (2.0..3.0).contains(&t) {
+                    "NaN"
+                } else {
+                    "0.9"
+                };
+                if !(1.0..2.0).contains(&t) {
+                    let line = format!(
+                        "{{\"t\":{t},\"position\":[{x},-0.6,0.3],\"quaternion\":[0,0,0,1]}}\n"
+                    );
+                    let to = self.live.local_addr().expect("an address");
+                    self.sender.send_to(line.as_bytes(), to).expect("sends");
+                    // Loopback delivery is fast but not instantaneous.
+                    std::thread::sleep(std::time::Duration::from_micros(200));
+                }
+            }
+            self.live.sample(t)
+        }
+        fn take_notes(&mut self) -> Vec<String> {
+            self.live.take_notes()
+        }
+    }
+
+    #[derive(Default)]
+    struct Ticks(Vec<(f64, Option<HandState>, bool)>);
+    impl Telemetry for Ticks {
+        fn start(&mut self, _: &tandem::task::TaskSet, _: &tandem::world::Cell) {}
+        fn executive(&mut self, _: &ExecutiveView<'_>) {}
+        fn tick(&mut self, v: &TickView<'_>) {
+            self.0.push((v.time, v.hand.cloned(), v.evading));
+        }
+    }
+
+    let live = LiveSource::bind("127.0.0.1:0", TrackingConfig::default()).expect("binds");
+    let mut tracker = ScriptedTracker {
+        live,
+        sender: UdpSocket::bind("127.0.0.1:0").expect("binds"),
+        next_send: 0.0,
+    };
+    let mut set = wall_robot();
+    set.tasks.retain(|t| t.id == "t00");
+    let mut ticks = Ticks::default();
+    let report = tandem::twin::run_episode_with(
+        &set,
+        &TwinConfig::default(),
+        tandem::twin::Human::Hand(&mut tracker as &mut dyn HandSource),
+        &mut ticks,
+    )
+    .expect("episode runs");
+    assert_built(&report, 0);
+
+    let unknown = |reason: fn(&Unknown) -> bool| -> Vec<f64> {
+        ticks
+            .0
+            .iter()
+            .filter(|(_, h, _)| matches!(h, Some(HandState::Unknown(u)) if reason(u)))
+            .map(|(t, _, _)| *t)
+            .collect()
+    };
+    let stale = unknown(|u| matches!(u, Unknown::Stale { .. }));
+    let nan = unknown(|u| matches!(u, Unknown::NonFinite));
+    assert!(
+        stale.first().is_some_and(|&t| (1.09..1.12).contains(&t)),
+        "stale from about 1.1 s: {:?}",
+        stale.first()
+    );
+    assert!(
+        nan.first().is_some_and(|&t| (2.0..2.02).contains(&t)),
+        "NaN from about 2.0 s: {:?}",
+        nan.first()
+    );
+    // Every unknown tick is an evading tick: the verdict reaches the tree in the same tick.
+    let missed: Vec<f64> = ticks
+        .0
+        .iter()
+        .filter(|(_, h, evading)| h.as_ref().is_some_and(|h| !h.is_known()) && !evading)
+        .map(|(t, _, _)| *t)
+        .collect();
+    assert!(missed.is_empty(), "unknown but not evading at {missed:?}");
+    // Good poses are back from 3.0 s: the hold ends and the robot works again.
+    let last_unknown = ticks
+        .0
+        .iter()
+        .filter(|(_, h, _)| h.as_ref().is_some_and(|h| !h.is_known()))
+        .map(|(t, _, _)| *t)
+        .fold(0.0, f64::max);
+    assert!(last_unknown < 3.05, "unknown until {last_unknown} s");
+    let resumed = ticks
+        .0
+        .iter()
+        .find(|(t, _, evading)| *t > last_unknown && !evading)
+        .map(|(t, _, _)| *t)
+        .expect("the robot resumes");
+    assert!(resumed < last_unknown + 1.0, "resumed at {resumed} s");
+    assert!(
+        report.makespan_s.is_some_and(|m| m > resumed),
+        "{:?}",
+        report.makespan_s
+    );
+}
+
+/// `assets/recordings/` ships a recording made from the simulated worker
+/// (`tandem run --seed 0 --record-hand ...`): it loads, lasts the episode, and replays through
+/// the cell's calibration and guard as a known hand from start to end.
+#[test]
+fn the_shipped_worker_recording_replays_as_a_known_hand() {
+    use tandem::human::recorded::{RecordedSource, Recording};
+    use tandem::human::{HandSource, TrackingConfig};
+    let recording = Recording::load(Path::new("assets/recordings/worker-wall-seed0.csv"))
+        .expect("the recording loads");
+    let duration = recording.duration();
+    assert!(duration > 60.0, "{duration} s");
+    let config = TrackingConfig::load(Path::new("assets/cell.toml")).expect("cell.toml loads");
+    let mut source = RecordedSource::new(recording, config);
+    let ticks = (duration * 1000.0) as usize;
+    let unknown = (0..ticks)
+        .filter(|&i| !source.sample(i as f64 * 0.001).is_known())
+        .count();
+    assert_eq!(unknown, 0, "{unknown} of {ticks} ticks unknown");
+}

@@ -305,7 +305,10 @@ impl SyntheticWorker {
         }
         // Idle, or at rest waiting for the plate, the worker may reach into the shared storage.
         let at_rest = self.job.as_ref().is_none_or(|j| {
-            !j.waited && j.segments.front().is_some_and(|s| s.then == Act::WaitForArea)
+            !j.waited
+                && j.segments
+                    .front()
+                    .is_some_and(|s| s.then == Act::WaitForArea)
         });
         if at_rest && self.advance_excursion(now, cell) {
             return;
@@ -380,7 +383,9 @@ impl SyntheticWorker {
             };
             let (lo, hi) = (zone.min, zone.max);
             // Over the bricks, not over the robot's base at the zone's inner edge.
-            let x = self.reach_rng.random_range((lo[0] + 0.09).min(hi[0] - 0.03)..hi[0] - 0.02);
+            let x = self
+                .reach_rng
+                .random_range((lo[0] + 0.09).min(hi[0] - 0.03)..hi[0] - 0.02);
             let y = self.reach_rng.random_range(lo[1] + 0.02..hi[1] - 0.02);
             // Above the bricks that lie there (at most 0.05 m tall), as a careful hand would.
             let z = self.reach_rng.random_range(0.10..0.16);

@@ -286,29 +286,36 @@ impl Cell {
             return;
         }
         self.release_from_hand();
-        let Some(b) = self.blocks.get(block) else {
+        let Some(body) = self.blocks.get(block).map(|b| b.body) else {
             return;
         };
         let Some(hand_body) = self.robot.body_of(crate::robot::panda::HAND_LINK) else {
             return;
         };
-        let (Some(hb), Some(bb)) = (
-            self.physics.bodies.get(hand_body),
-            self.physics.bodies.get(b.body),
-        ) else {
-            return;
-        };
-        // The weld holds the block at its current pose relative to the hand's body.
+        self.grasped = self.weld(hand_body, body, true).map(|joint| (block, joint));
+    }
+
+    /// A fixed joint that holds `held` at its current pose relative to `holder`.
+    fn weld(
+        &mut self,
+        holder: RigidBodyHandle,
+        held: RigidBodyHandle,
+        contacts: bool,
+    ) -> Option<ImpulseJointHandle> {
+        let (hb, bb) = (
+            self.physics.bodies.get(holder)?,
+            self.physics.bodies.get(held)?,
+        );
         let frame1 = hb.position().inverse() * *bb.position();
         let joint = FixedJointBuilder::new()
             .local_frame1(frame1)
             .local_frame2(Pose::IDENTITY)
-            .contacts_enabled(true);
-        let h = self
-            .physics
-            .impulse_joints
-            .insert(hand_body, b.body, joint, true);
-        self.grasped = Some((block, h));
+            .contacts_enabled(contacts);
+        Some(
+            self.physics
+                .impulse_joints
+                .insert(holder, held, joint, true),
+        )
     }
 
     pub fn release_from_hand(&mut self) {
@@ -325,22 +332,8 @@ impl Cell {
         let (Some(hand), Some(b)) = (&self.hand, self.blocks.get(block)) else {
             return;
         };
-        let (Some(hb), Some(bb)) = (
-            self.physics.bodies.get(hand.body),
-            self.physics.bodies.get(b.body),
-        ) else {
-            return;
-        };
-        let frame1 = hb.position().inverse() * *bb.position();
-        let joint = FixedJointBuilder::new()
-            .local_frame1(frame1)
-            .local_frame2(Pose::IDENTITY)
-            .contacts_enabled(false);
-        let h = self
-            .physics
-            .impulse_joints
-            .insert(hand.body, b.body, joint, true);
-        self.worker_grasp = Some((block, h));
+        let (palm, body) = (hand.body, b.body);
+        self.worker_grasp = self.weld(palm, body, false).map(|joint| (block, joint));
     }
 
     pub fn worker_release(&mut self) {
