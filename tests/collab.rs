@@ -8,17 +8,13 @@ use tandem::human::synthetic::WorkerConfig;
 use tandem::twin::{TwinConfig, TwinReport};
 
 /// The bar: 100 randomised collaborative episodes (seeds 0-99; seed S's worker also
-/// reaches into the shared storage unasked, at random times, S mod 5 times a minute). Every
-/// task is done, every brick ends within 5 mm and 5° of its goal (none off the table), and the
-/// hand never comes within 0.10 m of the robot. About 10 minutes in release on two cores:
+/// reaches into the shared storage unasked, at random times, 2 (S mod 5) times a minute).
+/// Every task is done, every brick ends within 5 mm and 5° of its goal (none off the table),
+/// and the hand never comes within 0.10 m of the robot. About 4 minutes in release on two
+/// cores, so it is ignored in the debug suite and `.ci/run` runs it in release:
 /// `cargo test --release --test collab -- --ignored --nocapture`.
-///
-/// Not met yet, so `.ci/run` leaves it out. In the last sweep of seeds 0-39, 38 finished
-/// every task with every brick on its goal; in seed 29 the robot laying a top-row brick
-/// knocked its neighbour off and the repairs cascaded, and in two seeds the hand came within
-/// 0.099-0.100 m of the robot's base during a reach.
 #[test]
-#[ignore = "the issue's collaborative bar, not met yet; see the doc comment"]
+#[ignore = "4 minutes in release; .ci/run runs it with --release --ignored"]
 fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_clear() {
     let set = tandem::task::load(Path::new("tasks/wall.toml")).expect("wall.toml loads");
     // TANDEM_COLLAB_SEEDS=3,17 runs only those seeds (to look at one).
@@ -38,9 +34,9 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
                     chunk
                         .iter()
                         .map(|&seed| {
-                            // 0 to 4 reaches a minute, so that `tandem run --seed S
+                            // 0 to 8 reaches a minute, so that `tandem run --seed S
                             // --reaches-per-minute R` repeats an episode.
-                            let rate = (seed % 5) as f64;
+                            let rate = (2 * (seed % 5)) as f64;
                             let config = TwinConfig {
                                 seed,
                                 max_time: 300.0,
@@ -80,7 +76,7 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
     let reached: u32 = reports.iter().map(|(_, _, r)| r.worker_reaches).sum();
     if seeds.len() == 100 {
         assert!(
-            reached > 100,
+            reached > 150,
             "the workers reached into the shared storage {reached} times"
         );
     }

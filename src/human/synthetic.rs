@@ -59,7 +59,9 @@ pub struct WorkerConfig {
     /// Poisson): the unscheduled intrusions the robot must evade. 0 means never.
     pub reaches_per_minute: f64,
     /// A person does not move their hand into a moving robot: the worker holds its hand still
-    /// while the robot is nearer than this (m) and moving, and goes on once it is not.
+    /// while the robot is nearer than this (m) and moving, and goes on once it has stood still
+    /// for [`STILL_BEFORE_PASSING`]: a robot pausing between two moves is not taken for one
+    /// that has stopped.
     /// `None` models a worker who never looks (the robot's evasion alone keeps the distance).
     pub keep_clear: Option<f64>,
 }
@@ -135,6 +137,8 @@ pub struct SyntheticWorker {
     pub reaches: u32,
     /// Ticks the worker held its hand still because the robot was close.
     pub held_ticks: u64,
+    /// How long the robot has stood still, as the worker sees it (s).
+    robot_still_for: f64,
 }
 
 /// What the worker sees of the robot.
@@ -148,6 +152,8 @@ pub struct RobotSeen {
 
 /// Below this link speed (m/s) the worker takes the robot for standing still.
 const ROBOT_STILL: f64 = 0.02;
+/// How long (s) a robot near the hand must stand still before the worker passes it.
+pub const STILL_BEFORE_PASSING: f64 = 0.5;
 
 /// A reach into the shared storage and back, for no task.
 #[derive(Clone, Debug)]
@@ -200,6 +206,7 @@ impl SyntheticWorker {
             reach_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x07ea_c4e5),
             reaches: 0,
             held_ticks: 0,
+            robot_still_for: 0.0,
         }
     }
 
@@ -283,8 +290,12 @@ impl SyntheticWorker {
         // A robot that is moving near the hand is getting out of the way (it evades whenever
         // the hand is within its protective distance): wait for it. A robot standing still is
         // passed, as a person passes a machine that has stopped.
+        match robot {
+            Some(seen) if seen.speed <= ROBOT_STILL => self.robot_still_for += dt,
+            _ => self.robot_still_for = 0.0,
+        }
         let hold = robot.is_some_and(|seen| {
-            seen.speed > ROBOT_STILL
+            (seen.speed > ROBOT_STILL || self.robot_still_for < STILL_BEFORE_PASSING)
                 && self
                     .config
                     .keep_clear
@@ -556,5 +567,67 @@ impl HandSource for SyntheticWorker {
     /// The simulated hand is always known: it is the cell's own model.
     fn sample(&mut self, _t: f64) -> HandState {
         HandState::Known(self.palm)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::kinematics::RobotModel;
+    use crate::world::{Cell, CellLayout, cell::ASSEMBLY_AREA};
+
+    /// Runs `ticks` worker ticks that see the robot as `seen`; returns how far the palm moved.
+    fn run(
+        worker: &mut SyntheticWorker,
+        cell: &mut Cell,
+        now: &mut f64,
+        ticks: usize,
+        seen: Option<RobotSeen>,
+    ) -> f64 {
+        let dt = 0.001;
+        let before = worker.palm().translation.vector;
+        for _ in 0..ticks {
+            worker.advance(*now, dt, cell, true, seen);
+            *now += dt;
+        }
+        (worker.palm().translation.vector - before).norm()
+    }
+
+    #[test]
+    fn the_hand_passes_a_near_robot_only_after_it_has_stood_still_for_a_moment() {
+        let set = crate::task::load(std::path::Path::new("tasks/wall.toml")).expect("wall loads");
+        let layout = CellLayout::default();
+        let area = layout
+            .zone(ASSEMBLY_AREA)
+            .cloned()
+            .expect("an assembly area");
+        let mut cell = Cell::new(&RobotModel::panda(), &set, layout, 0.001).expect("a cell");
+        let human = set.agent_index("human").expect("a human agent");
+        let task = set.tasks.iter().position(|t| t.id == "t02").expect("t02");
+        let mut worker = SyntheticWorker::new(&set, human, area, WorkerConfig::default(), 3);
+        worker.assign(task);
+        let near = |speed| {
+            Some(RobotSeen {
+                distance: 0.05,
+                speed,
+            })
+        };
+        let mut now = 0.0;
+        // The task is taken up, but the hand stays while the robot moves near it...
+        assert_eq!(run(&mut worker, &mut cell, &mut now, 2000, near(0.3)), 0.0);
+        // ...and while it has stood still for less than the moment...
+        let still = ((STILL_BEFORE_PASSING - 0.1) / 0.001) as usize;
+        assert_eq!(run(&mut worker, &mut cell, &mut now, still, near(0.0)), 0.0);
+        assert!(worker.held_ticks as usize >= 2000 + still - 1);
+        // ...then goes on.
+        let moved = run(&mut worker, &mut cell, &mut now, 600, near(0.0));
+        assert!(moved > 0.001, "the hand moved {moved} m");
+        // A robot moving far from the hand does not hold it.
+        let far = Some(RobotSeen {
+            distance: 1.0,
+            speed: 0.3,
+        });
+        let moved = run(&mut worker, &mut cell, &mut now, 300, far);
+        assert!(moved > 0.001, "the hand moved {moved} m");
     }
 }

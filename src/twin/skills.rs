@@ -140,6 +140,10 @@ pub struct RobotSkills<A: Arm> {
     clock: f64,
     /// No new plan before this time, after a planning failure.
     replan_at: f64,
+    /// The joints above the placement that the last transport reached. Stage `Above` holds
+    /// only while the arm is still there: an evasion in between takes it elsewhere, and a
+    /// straight line from there down to the goal would sweep the block through the wall.
+    above: Option<[f64; DOF]>,
 }
 
 impl<A: Arm> RobotSkills<A> {
@@ -169,6 +173,7 @@ impl<A: Arm> RobotSkills<A> {
             settle: 0.0,
             clock: 0.0,
             replan_at: 0.0,
+            above: None,
         }
     }
 
@@ -233,6 +238,14 @@ impl<A: Arm> RobotSkills<A> {
                     // The block slipped: pick it again from wherever it is.
                     self.progress = None;
                     return None;
+                }
+                if stage == Stage::Above
+                    && !releasing
+                    && self.above.is_none_or(|q| !self.at(&q, ABOVE_TOLERANCE))
+                {
+                    // Moved away from above the goal (an evasion): carry the block back first.
+                    self.progress = Some((t, Stage::Holding));
+                    return Some(Stage::Holding);
                 }
                 Some(stage)
             }
@@ -671,6 +684,7 @@ impl<A: Arm> RobotSkills<A> {
         });
         if status == LeafStatus::Success {
             self.progress = Some((task, Stage::Above));
+            self.above = Some(self.arm.joint_state().q);
         }
         status
     }
@@ -766,6 +780,27 @@ impl<A: Arm> RobotSkills<A> {
         LeafStatus::Failure
     }
 
+    /// To the safe pose. From low over the table (a block being set down between its
+    /// neighbours, fingers around a block) the hand first rises straight up to the height it
+    /// enters the area from, so that the joint move does not drag anything sideways.
+    fn evade_script(&mut self) -> Result<VecDeque<Step>, SkillError> {
+        let safe = self.config.safe;
+        let tcp = self.tcp();
+        let mut steps = VecDeque::new();
+        if tcp.translation.z < self.config.above_area - RISE_BEFORE_EVADE {
+            let up = self.above_area(&tcp);
+            // A rise that cannot be planned is skipped: getting away comes first.
+            let q = self.arm.joint_state().q;
+            if motion::cartesian_line(&mut self.kin, q, &up, &self.limits, self.dt, &mut self.rng)
+                .is_ok()
+            {
+                steps.push_back(Step::Line(up));
+            }
+        }
+        steps.push_back(Step::Joint(safe));
+        Ok(steps)
+    }
+
     fn go_to(&mut self, action: Action, q: [f64; DOF]) -> LeafStatus {
         if self.script.is_none() && self.at(&q, 0.01) {
             return LeafStatus::Success;
@@ -774,6 +809,11 @@ impl<A: Arm> RobotSkills<A> {
     }
 }
 
+/// How near (rad, per joint) the arm must still be to where the transport left it for the
+/// placement to go straight down from there.
+const ABOVE_TOLERANCE: f64 = 0.01;
+/// An evasion from a TCP more than this below the area's entry height rises first (m).
+const RISE_BEFORE_EVADE: f64 = 0.02;
 /// Solutions closer than this to a joint limit (rad or m) are not used.
 const LIMIT_MARGIN: f64 = 0.05;
 /// A joint-space transit may dip this far below its lower end before it goes via home (m).
@@ -858,8 +898,11 @@ impl<A: Arm> Skills for RobotSkills<A> {
         match a {
             Action::Evade => {
                 let safe = self.config.safe;
-                match self.go_to(Action::Evade, safe) {
+                if self.script.is_none() && self.at(&safe, 0.01) {
                     // Hold there while the human stays.
+                    return LeafStatus::Running;
+                }
+                match self.run(Action::Evade, |s| s.evade_script()) {
                     LeafStatus::Success => LeafStatus::Running,
                     other => other,
                 }
