@@ -102,6 +102,9 @@ pub enum Command {
     /// Run an episode in the physics twin: the executive, the behavior tree and the simulated
     /// Panda at 1 kHz in the Rapier cell, recorded for the rerun viewer.
     Run(RunArgs),
+    /// Replay an episode's journal through a fresh executive and check that it gives the same
+    /// commands; exits 1 at the first that differs.
+    Replay(ReplayArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -154,6 +157,28 @@ pub struct RunArgs {
     /// through the inverse of assets/cell.toml's calibration), for `--human recorded:PATH`.
     #[arg(long, value_name = "PATH")]
     pub record_hand: Option<PathBuf>,
+    /// Write the executive's journal here: every update's events in and commands out, as JSON
+    /// lines, for `tandem replay`.
+    #[arg(
+        long,
+        value_name = "PATH",
+        default_value = "episode.jsonl",
+        conflicts_with = "no_journal"
+    )]
+    pub journal: PathBuf,
+    /// Write no journal.
+    #[arg(long)]
+    pub no_journal: bool,
+}
+
+/// `tandem replay`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// A journal written by `tandem run` (JSON lines).
+    pub journal: PathBuf,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -402,6 +427,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
             })
         }
         Command::Run(args) => twin::run(&args),
+        Command::Replay(args) => twin::replay(&args),
         Command::Bench {
             what:
                 BenchCommand::Twin {

@@ -336,3 +336,29 @@ fn simulate_refuses_bad_arguments() {
     ]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn replay_names_a_broken_journal_line_and_an_empty_file() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-replay");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let empty = dir.join("empty.jsonl");
+    std::fs::write(&empty, "").expect("writes");
+    let out = tandem(&["replay", empty.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("empty.jsonl:1") && err.contains("no header"),
+        "{err}"
+    );
+
+    let broken = dir.join("broken.jsonl");
+    std::fs::write(&broken, "{\"header\": 3}\n").expect("writes");
+    let out = tandem(&["replay", broken.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("broken.jsonl:1"), "{err}");
+
+    let out = tandem(&["replay", "no/such/journal.jsonl"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/journal.jsonl"));
+}

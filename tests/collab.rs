@@ -11,8 +11,16 @@ use tandem::twin::{TwinConfig, TwinReport};
 /// reaches into the shared storage unasked, at random times, 2 (S mod 5) times a minute).
 /// Every task is done, every brick ends within 5 mm and 5° of its goal (none off the table),
 /// and the hand never comes within 0.10 m of the robot. About 4 minutes in release on two
-/// cores, so it is ignored in the debug suite and `.ci/run` runs it in release:
+/// cores, so it is ignored in the debug suite and `.ci/run` runs it in release. Seeds 0-19
+/// also write the executive's journal, and replaying each must give the same commands:
 /// `cargo test --release --test collab -- --ignored --nocapture`.
+/// The first this many seeds also write their executive's journal, and each is replayed.
+const REPLAYED: u64 = 20;
+
+fn journal_path(seed: u64) -> std::path::PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("collab/seed{seed}.jsonl"))
+}
+
 #[test]
 #[ignore = "4 minutes in release; .ci/run runs it with --release --ignored"]
 fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_clear() {
@@ -40,6 +48,7 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
                             let config = TwinConfig {
                                 seed,
                                 max_time: 300.0,
+                                journal: (seed < REPLAYED).then(|| journal_path(seed)),
                                 ..TwinConfig::default()
                             };
                             let worker = WorkerConfig {
@@ -94,5 +103,19 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
         );
         let sep = r.min_separation_m.expect("a hand in the cell");
         assert!(sep >= 0.10, "seed {seed}: the hand came within {sep:.3} m");
+    }
+    // The replay bar: each journal, fed through a fresh executive, gives the same
+    // command sequence.
+    for seed in seeds.iter().copied().filter(|s| *s < REPLAYED) {
+        let path = journal_path(seed);
+        let log = tandem::executive::journal::read(&path).expect("the journal reads back");
+        let replay = tandem::executive::journal::replay(&path, &log, |_, _| {}).expect("replays");
+        assert_eq!(replay.divergence, None, "seed {seed}");
+        assert_eq!(replay.updates, log.updates.len(), "seed {seed}");
+        assert!(replay.commands >= set.tasks.len(), "seed {seed}");
+        eprintln!(
+            "seed {seed}: the journal's {} updates replay to the same {} commands",
+            replay.updates, replay.commands
+        );
     }
 }

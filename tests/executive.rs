@@ -649,3 +649,143 @@ fn a_task_is_available_once_its_predecessors_have_started() {
     let md: Box<dyn Policy> = Box::new(Md::new(TaskDurations::means(job.set())));
     assert_eq!(md.name(), "md");
 }
+
+/// Drives an executive over `set` with a scripted world that accepts every offer and runs each
+/// task 1 s a phase, writing the journal to `path`; returns the commands it gave.
+fn journalled_run(set: &TaskSet, path: &std::path::Path) -> Vec<Command> {
+    use tandem::executive::journal::{FORMAT, Header, JournalWriter, PolicySpec};
+    let config = CobosConfig {
+        node_limit: Some(2_000),
+        ..CobosConfig::default()
+    };
+    let header = Header {
+        format: FORMAT.into(),
+        world: "scripted".into(),
+        seed: 0,
+        policy: PolicySpec::of(&config).expect("a mean estimate"),
+        task_set: tandem::task::to_toml(set),
+    };
+    let mut writer = JournalWriter::create(path, header, set).expect("journal opens");
+    let mut exec = Executive::new(set.clone(), Box::new(Cobos::new(config)));
+    let mut future: Vec<Timed> = Vec::new();
+    let mut given = Vec::new();
+    let run_task = |future: &mut Vec<Timed>, start: f64, task: usize, agent: usize| {
+        for (k, phase) in [Phase::Preparation, Phase::Execution, Phase::Completion]
+            .into_iter()
+            .enumerate()
+        {
+            future.push(Timed {
+                time: start + k as f64,
+                event: Event::PhaseStarted { task, agent, phase },
+            });
+        }
+        future.push(Timed {
+            time: start + 3.0,
+            event: Event::Completed { task, agent },
+        });
+    };
+    for step in 0..5000 {
+        let now = step as f64 * 0.1;
+        let (due, later): (Vec<Timed>, Vec<Timed>) =
+            future.drain(..).partition(|e| e.time <= now + 1e-9);
+        future = later;
+        let decision = exec.update(now, &due).expect("the scripted world fits");
+        writer.update(now, &due, &decision).expect("journal writes");
+        for c in &decision.commands {
+            given.push(*c);
+            match *c {
+                Command::Assign { task, agent } => run_task(&mut future, now + 0.1, task, agent),
+                Command::Offer { task, agent } => {
+                    future.push(Timed {
+                        time: now + 0.5,
+                        event: Event::Accepted { task, agent },
+                    });
+                    run_task(&mut future, now + 0.6, task, agent);
+                }
+                Command::Withdraw { task, .. } => future.retain(|e| match e.event {
+                    Event::PhaseStarted { task: t, .. } | Event::Completed { task: t, .. } => {
+                        t != task
+                    }
+                    _ => true,
+                }),
+            }
+        }
+        if exec.job().all_done() {
+            break;
+        }
+    }
+    assert!(exec.job().all_done(), "the scripted job finishes");
+    given
+}
+
+#[test]
+fn a_journal_replays_to_the_same_commands_and_a_changed_one_is_caught_at_its_line() {
+    use tandem::executive::journal::{self, CommandRecord, JournalError};
+    let set = tandem::task::load(std::path::Path::new("tasks/wall.toml")).expect("wall loads");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal");
+    let path = dir.join("wall.jsonl");
+    let given = journalled_run(&set, &path);
+    assert!(given.len() >= set.tasks.len());
+
+    let log = journal::read(&path).expect("the journal reads back");
+    assert_eq!(log.set, set);
+    let result = journal::replay(&path, &log, |_, _| {}).expect("replays");
+    assert_eq!(result.divergence, None);
+    assert_eq!(result.updates, log.updates.len());
+    assert_eq!(result.commands, given.len());
+
+    // Give the first assignment to the other agent: the replay must stop on that line.
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let (index, line) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.contains("\"command\":\"assign\""))
+        .expect("an assignment");
+    let swapped = if line.contains("\"agent\":\"robot\"") {
+        line.replacen("\"agent\":\"robot\"", "\"agent\":\"human\"", 1)
+    } else {
+        line.replacen("\"agent\":\"human\"", "\"agent\":\"robot\"", 1)
+    };
+    let changed: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == index { swapped.as_str() } else { l })
+        .collect();
+    let tampered = dir.join("tampered.jsonl");
+    std::fs::write(&tampered, changed.join("\n")).expect("writes");
+    let log = journal::read(&tampered).expect("still a journal");
+    let result = journal::replay(&tampered, &log, |_, _| {}).expect("replays");
+    let d = result.divergence.expect("the changed command is caught");
+    assert_eq!(d.line, index + 1);
+    assert!(matches!(d.recorded[0], CommandRecord::Assign { .. }));
+    assert_ne!(d.recorded, d.replayed);
+
+    // A broken line and an unknown task name the line.
+    let broken = dir.join("broken.jsonl");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[2] = "{\"update\": {\"now\": 1.0".into();
+    std::fs::write(&broken, lines.join("\n")).expect("writes");
+    match journal::read(&broken) {
+        Err(e @ JournalError::Format { line: 3, .. }) => {
+            assert!(e.to_string().contains("broken.jsonl:3"), "{e}")
+        }
+        other => panic!("expected a format error on line 3, got {other:?}"),
+    }
+    let unknown = dir.join("unknown.jsonl");
+    let (index, _) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.contains("\"event\":\"phase_started\""))
+        .expect("an event");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[index] = lines[index].replacen("\"task\":\"t", "\"task\":\"zz", 1);
+    std::fs::write(&unknown, lines.join("\n")).expect("writes");
+    let log = journal::read(&unknown).expect("well-formed");
+    match journal::replay(&unknown, &log, |_, _| {}) {
+        Err(JournalError::Format { line, message, .. }) => {
+            assert_eq!(line, index + 1);
+            assert!(message.contains("unknown task \"zz"), "{message}");
+        }
+        other => panic!("expected an unknown-task error, got {other:?}"),
+    }
+}

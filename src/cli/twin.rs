@@ -14,7 +14,7 @@ use crate::twin::telemetry::{HandTrace, NoTelemetry, Tee, Telemetry};
 use crate::twin::{self, TwinConfig, TwinReport};
 use crate::viz;
 
-use super::{CliError, RunArgs};
+use super::{CliError, ReplayArgs, RunArgs};
 
 impl From<twin::TwinError> for CliError {
     fn from(e: twin::TwinError) -> Self {
@@ -63,6 +63,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let mut config = TwinConfig {
         seed: args.seed,
         max_time,
+        journal: (!args.no_journal).then(|| args.journal.clone()),
         ..TwinConfig::default()
     };
     let human = args.human.as_deref().unwrap_or("synthetic");
@@ -372,4 +373,73 @@ pub fn bench(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> 
     );
     println!("| FK, flange and TCP (us) | {fk_us:.2} | | |");
     Ok(())
+}
+
+/// `tandem replay JOURNAL`: the journal's updates through a fresh executive; the same commands
+/// must come out.
+pub fn replay(args: &ReplayArgs) -> Result<(), CliError> {
+    use crate::executive::journal::{self, JournalError};
+    let bad = |e: JournalError| match e {
+        JournalError::Io { .. } => CliError {
+            code: 1,
+            message: e.to_string(),
+        },
+        _ => CliError::bad_input(e.to_string()),
+    };
+    let log = journal::read(&args.journal).map_err(bad)?;
+    let result = journal::replay(&args.journal, &log, |_, _| {}).map_err(bad)?;
+    let same = result.divergence.is_none();
+    if args.json {
+        let divergence = result.divergence.as_ref().map(|d| {
+            serde_json::json!({
+                "line": d.line,
+                "now": d.now,
+                "recorded": d.recorded,
+                "replayed": d.replayed,
+            })
+        });
+        println!(
+            "{}",
+            serde_json::json!({
+                "journal": args.journal.display().to_string(),
+                "world": log.header.world,
+                "seed": log.header.seed,
+                "updates": result.updates,
+                "recorded_updates": log.updates.len(),
+                "commands": result.commands,
+                "identical": same,
+                "divergence": divergence,
+            })
+        );
+    } else {
+        println!(
+            "{}: {} ({} seed {}), {} of {} updates replayed, {} commands",
+            args.journal.display(),
+            log.set.name,
+            log.header.world,
+            log.header.seed,
+            result.updates,
+            log.updates.len(),
+            result.commands
+        );
+    }
+    match result.divergence {
+        None => {
+            if !args.json {
+                println!("identical: every update gave the recorded commands");
+            }
+            Ok(())
+        }
+        Some(d) => Err(CliError {
+            code: 1,
+            message: format!(
+                "{}:{}: at {:.3} s the replay commands {:?}, the journal recorded {:?}",
+                args.journal.display(),
+                d.line,
+                d.now,
+                d.replayed,
+                d.recorded
+            ),
+        }),
+    }
 }

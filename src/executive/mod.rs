@@ -14,6 +14,7 @@ pub mod baselines;
 pub mod cobos;
 pub mod event;
 pub mod job;
+pub mod journal;
 
 pub use baselines::{Da, Md, Ra};
 pub use cobos::{Cobos, CobosConfig, Dispatch};

@@ -17,7 +17,7 @@ use super::observer::{Observer, Work};
 use super::skills::{RobotSkills, Scene, SkillConfig};
 use super::telemetry::{ExecutiveView, NoTelemetry, Telemetry, TickView};
 use crate::bt::{Blackboard, DueTask, RobotTree};
-use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed};
+use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed, journal};
 use crate::human::HandSource;
 use crate::human::synthetic::{RobotSeen, SyntheticWorker, WorkerConfig};
 use crate::robot::driver::Stop as _;
@@ -52,6 +52,8 @@ pub struct TwinConfig {
     pub safety: SafetyParams,
     /// Keep simulated time from running ahead of wall time (for live hand poses).
     pub pace_real_time: bool,
+    /// Write the executive's journal here (JSON lines; `tandem replay` reads it).
+    pub journal: Option<std::path::PathBuf>,
 }
 
 impl Default for TwinConfig {
@@ -66,6 +68,7 @@ impl Default for TwinConfig {
             linger: 1.0,
             safety: SafetyParams::default(),
             pace_real_time: false,
+            journal: None,
         }
     }
 }
@@ -88,6 +91,8 @@ pub enum TwinError {
     NotRobotOnly(String),
     #[error("task {task} names no block, and the twin needs one for every task")]
     NoBlock { task: String },
+    #[error("the journal: {0}")]
+    Journal(#[from] crate::executive::journal::JournalError),
 }
 
 /// What an episode did, for `tandem run` and the tests.
@@ -258,11 +263,25 @@ pub fn run_episode_with(
     let mut observer = Observer::new(&set, area.clone());
     let mut tree = RobotTree::default_robot();
     let mut bb = Blackboard::new();
-    let policy = Cobos::new(CobosConfig {
+    let policy_config = CobosConfig {
         node_limit: Some(10_000),
         ..CobosConfig::default()
-    });
-    let mut executive = Executive::new(set.clone(), Box::new(policy));
+    };
+    let mut journal = match &config.journal {
+        Some(path) => {
+            let header = journal::Header {
+                format: journal::FORMAT.into(),
+                world: "twin".into(),
+                seed: config.seed,
+                // Invariant: the default estimate is the mean, which a journal carries.
+                policy: journal::PolicySpec::of(&policy_config).expect("a mean estimate"),
+                task_set: crate::task::to_toml(&set),
+            };
+            Some(journal::JournalWriter::create(path, header, &set)?)
+        }
+        None => None,
+    };
+    let mut executive = Executive::new(set.clone(), Box::new(Cobos::new(policy_config)));
 
     let mut report = TwinReport {
         tasks_total: set.tasks.len(),
@@ -334,6 +353,9 @@ pub fn run_episode_with(
             let events = std::mem::take(&mut pending);
             let logged_before = executive.log().len();
             let decision = executive.update(now, &events)?;
+            if let Some(j) = &mut journal {
+                j.update(now, &events, &decision)?;
+            }
             for c in &decision.commands {
                 dispatch(
                     c,
