@@ -176,6 +176,9 @@ pub struct RunArgs {
 pub struct ReplayArgs {
     /// A journal written by `tandem run` (JSON lines).
     pub journal: PathBuf,
+    /// Also record the replayed schedule (Gantt chart, graph, plots, log) for rerun here.
+    #[arg(long, value_name = "PATH")]
+    pub rrd: Option<PathBuf>,
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,

@@ -55,14 +55,18 @@ fn passing_hand() -> Recording {
     Recording { samples }
 }
 
-fn record_one_brick(path: &Path) -> (Vec<String>, f64) {
+fn record_one_brick(path: &Path, journal: &Path) -> (Vec<String>, f64) {
     let mut set = tandem::task::load(Path::new("tasks/wall-robot.toml")).expect("loads");
     set.tasks.retain(|t| t.id == "t00");
     let mut source = RecordedSource::new(passing_hand(), TrackingConfig::default());
     let mut recorder = Recorder::new(&Sink::File(path.to_path_buf()), "one brick").expect("opens");
+    let config = TwinConfig {
+        journal: Some(journal.to_path_buf()),
+        ..TwinConfig::default()
+    };
     let report = run_episode_with(
         &set,
-        &TwinConfig::default(),
+        &config,
         Human::Hand(&mut source as &mut dyn HandSource),
         &mut recorder,
     )
@@ -80,12 +84,57 @@ fn rerun_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// `tandem replay JOURNAL --rrd PATH`: the replay is identical, and its recording holds the
+/// schedule views. Returns the recording's entities (if the rerun CLI is there to read them).
+fn replay_into_recording(journal: &Path, rrd: &Path) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .arg("replay")
+        .arg(journal)
+        .arg("--rrd")
+        .arg(rrd)
+        .arg("--json")
+        .output()
+        .expect("tandem runs");
+    assert!(
+        out.status.success(),
+        "replay failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(summary["identical"], true, "{summary}");
+    assert!(summary["commands"].as_u64().unwrap_or(0) >= 1, "{summary}");
+    summary
+}
+
+fn read_back(path: &Path) -> serde_json::Value {
+    let read = Command::new("python3")
+        .arg("tests/support/rrd_entities.py")
+        .arg(path)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        read.status.success(),
+        "reading the recording back failed: {}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    serde_json::from_slice(&read.stdout).expect("JSON")
+}
+
 #[test]
-fn an_episode_recording_verifies_and_holds_the_cell_schedule_graph_plots_and_log() {
+fn an_episode_recording_holds_the_cell_schedule_plots_and_log_and_its_journal_replays() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let path = dir.join("one_brick.rrd");
+    let journal = dir.join("one_brick.jsonl");
+    let replayed = dir.join("one_brick_replayed.rrd");
     let _ = std::fs::remove_file(&path);
-    let (logged, sim_time) = record_one_brick(&path);
+    let (logged, sim_time) = record_one_brick(&path, &journal);
+    replay_into_recording(&journal, &replayed);
+    assert!(
+        std::fs::metadata(&replayed)
+            .expect("the replay's recording")
+            .len()
+            > 1_000
+    );
     for e in EXPECTED {
         assert!(
             logged.iter().any(|l| l == e),
@@ -115,17 +164,7 @@ fn an_episode_recording_verifies_and_holds_the_cell_schedule_graph_plots_and_log
         String::from_utf8_lossy(&verify.stdout),
         String::from_utf8_lossy(&verify.stderr)
     );
-    let read = Command::new("python3")
-        .arg("tests/support/rrd_entities.py")
-        .arg(&path)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        read.status.success(),
-        "reading the recording back failed: {}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let found: serde_json::Value = serde_json::from_slice(&read.stdout).expect("JSON");
+    let found = read_back(&path);
     let entities = found["entities"].as_object().expect("an entity map");
     for e in EXPECTED {
         let entry = entities
@@ -158,4 +197,23 @@ fn an_episode_recording_verifies_and_holds_the_cell_schedule_graph_plots_and_log
         rows >= 0.9 * frames && rows <= 1.1 * frames + 2.0,
         "{rows} pose rows for {sim_time} s"
     );
+    // The replay's recording: the schedule views, no cell.
+    let found = read_back(&replayed);
+    let entities = found["entities"].as_object().expect("an entity map");
+    for e in [
+        "schedule/gantt/plan",
+        "schedule/gantt/actual",
+        "schedule/gantt/now",
+        "schedule/graph",
+        "events",
+    ] {
+        assert!(
+            entities
+                .get(e)
+                .is_some_and(|v| v["rows"].as_u64().unwrap_or(0) > 0),
+            "{e} is not in the replay's recording: {:?}",
+            entities.keys()
+        );
+    }
+    assert!(!entities.contains_key("cell/robot/panda_link4"));
 }

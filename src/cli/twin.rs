@@ -387,7 +387,43 @@ pub fn replay(args: &ReplayArgs) -> Result<(), CliError> {
         _ => CliError::bad_input(e.to_string()),
     };
     let log = journal::read(&args.journal).map_err(bad)?;
-    let result = journal::replay(&args.journal, &log, |_, _| {}).map_err(bad)?;
+    let mut recorder = match &args.rrd {
+        Some(path) => {
+            let name = format!("{} seed {} (replayed)", log.set.name, log.header.seed);
+            let mut r =
+                viz::Recorder::new(&viz::Sink::File(path.clone()), &name).map_err(viz_error)?;
+            r.start_schedule(&log.set);
+            Some(r)
+        }
+        None => None,
+    };
+    let mut logged = 0;
+    let result = journal::replay(&args.journal, &log, |executive, update| {
+        let Some(r) = recorder.as_mut() else {
+            return;
+        };
+        let new_entries: Vec<(f64, String)> = executive.log()[logged..]
+            .iter()
+            .map(|l| (l.time, crate::executive::Describe(&log.set, l).to_string()))
+            .collect();
+        logged = executive.log().len();
+        let stats = executive.policy().stats();
+        r.schedule_update(&twin::telemetry::ExecutiveView {
+            time: update.now,
+            // The twin's 1 ms steps.
+            step: (update.now / TwinConfig::default().dt).round() as u64,
+            set: &log.set,
+            job: executive.job(),
+            plan: executive.policy().plan(),
+            tick: executive.policy().tick(),
+            stats: &stats,
+            new_entries: &new_entries,
+        });
+    })
+    .map_err(bad)?;
+    if let Some(r) = recorder {
+        r.close().map_err(viz_error)?;
+    }
     let same = result.divergence.is_none();
     if args.json {
         let divergence = result.divergence.as_ref().map(|d| {

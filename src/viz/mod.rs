@@ -103,6 +103,27 @@ impl Recorder {
         self.entities.iter().map(String::as_str)
     }
 
+    /// For a session without a cell (a replayed journal): the schedule views only, from `set`.
+    pub fn start_schedule(&mut self, set: &TaskSet) {
+        self.set_time(0.0, 0);
+        let mut out = Out {
+            rec: &self.rec,
+            entities: &mut self.entities,
+        };
+        self.schedule.start(&mut out, set);
+    }
+
+    /// The schedule views after an executive update, with the "now" line at its time.
+    pub fn schedule_update(&mut self, view: &ExecutiveView<'_>) {
+        self.set_time(view.time, view.step);
+        let mut out = Out {
+            rec: &self.rec,
+            entities: &mut self.entities,
+        };
+        self.schedule.update(&mut out, view);
+        self.schedule.now(&mut out, view.time);
+    }
+
     fn set_time(&self, time: f64, step: u64) {
         self.rec.set_duration_secs("sim_time", time);
         self.rec.set_time_sequence("step", step as i64);
