@@ -167,12 +167,13 @@ fn the_robot_evades_a_recorded_hand_in_the_shared_area_from_the_first_tick() {
     );
 }
 
-/// A 30 s recording at 90 Hz (a Vive tracker's rate) of the palm at `at(t)`, upright.
+/// A 90 s recording at 90 Hz (a Vive tracker's rate) of the palm at `at(t)`, upright. It must
+/// outlast the episode: past its end the hand is unknown, and the robot evades for good.
 fn recording_of(
     at: &dyn Fn(f64) -> k::nalgebra::Vector3<f64>,
 ) -> tandem::human::recorded::Recording {
     use k::nalgebra as na;
-    let samples = (0..=30 * 90)
+    let samples = (0..=90 * 90)
         .map(|i| {
             let t = i as f64 / 90.0;
             tandem::human::wire::TrackerSample {

@@ -122,6 +122,12 @@ pub struct RobotSkills<A: Arm> {
     pub scene: Scene,
     config: SkillConfig,
     limits: MotionLimits,
+    /// The limits of the first motions after an evasion (see [`RESUME_SPEED`]).
+    slow_limits: MotionLimits,
+    /// An evasion ran and the script it cut into has not finished since.
+    resume_slow: bool,
+    /// The limits of evasions (see [`EVADE_SPEED`]).
+    evade_limits: MotionLimits,
     dt: f64,
     rng: ChaCha8Rng,
     ik: IkOptions,
@@ -140,16 +146,14 @@ pub struct RobotSkills<A: Arm> {
     clock: f64,
     /// No new plan before this time, after a planning failure.
     replan_at: f64,
-    /// The joints above the placement that the last transport reached. Stage `Above` holds
-    /// only while the arm is still there: an evasion in between takes it elsewhere, and a
-    /// straight line from there down to the goal would sweep the block through the wall.
-    above: Option<[f64; DOF]>,
 }
 
 impl<A: Arm> RobotSkills<A> {
     pub fn new(arm: A, blocks: Vec<Block>, config: SkillConfig, dt: f64, seed: u64) -> Self {
         // Invariant: 0.5 is a valid scale; other scales come from the config and are checked.
         let limits = MotionLimits::panda(config.speed_scale.clamp(0.05, 1.0))
+            .expect("a scale within (0, 1]");
+        let slow_limits = MotionLimits::panda((config.speed_scale * RESUME_SPEED).clamp(0.05, 1.0))
             .expect("a scale within (0, 1]");
         RobotSkills {
             arm,
@@ -158,6 +162,9 @@ impl<A: Arm> RobotSkills<A> {
             scene: Scene::default(),
             config,
             limits,
+            slow_limits,
+            resume_slow: false,
+            evade_limits: MotionLimits::panda(EVADE_SPEED).expect("a scale within (0, 1]"),
             dt,
             rng: ChaCha8Rng::seed_from_u64(seed),
             ik: IkOptions {
@@ -173,7 +180,6 @@ impl<A: Arm> RobotSkills<A> {
             settle: 0.0,
             clock: 0.0,
             replan_at: 0.0,
-            above: None,
         }
     }
 
@@ -238,14 +244,6 @@ impl<A: Arm> RobotSkills<A> {
                     // The block slipped: pick it again from wherever it is.
                     self.progress = None;
                     return None;
-                }
-                if stage == Stage::Above
-                    && !releasing
-                    && self.above.is_none_or(|q| !self.at(&q, ABOVE_TOLERANCE))
-                {
-                    // Moved away from above the goal (an evasion): carry the block back first.
-                    self.progress = Some((t, Stage::Holding));
-                    return Some(Stage::Holding);
                 }
                 Some(stage)
             }
@@ -524,6 +522,9 @@ impl<A: Arm> RobotSkills<A> {
             };
             let Some(step) = steps.front().cloned() else {
                 self.script = None;
+                if action != Action::Evade {
+                    self.resume_slow = false;
+                }
                 return LeafStatus::Success;
             };
             match self.advance(&step) {
@@ -549,28 +550,34 @@ impl<A: Arm> RobotSkills<A> {
     fn advance(&mut self, step: &Step) -> LeafStatus {
         if !self.issued {
             let q = self.arm.joint_state().q;
+            let evading = self
+                .script
+                .as_ref()
+                .is_some_and(|(a, _)| *a == Action::Evade);
+            let limits = if evading {
+                &self.evade_limits
+            } else if self.resume_slow {
+                &self.slow_limits
+            } else {
+                &self.limits
+            };
             let sent = match step {
-                Step::Joint(goal) => motion::joint_motion(q, *goal, &self.limits, self.dt)
+                Step::Joint(goal) => motion::joint_motion(q, *goal, limits, self.dt)
                     .map_err(SkillError::from)
                     .and_then(|t| {
                         self.arm
                             .follow(t)
                             .map_err(|e| SkillError::Ik(e.to_string()))
                     }),
-                Step::Line(target) => motion::cartesian_line(
-                    &mut self.kin,
-                    q,
-                    target,
-                    &self.limits,
-                    self.dt,
-                    &mut self.rng,
-                )
-                .map_err(SkillError::from)
-                .and_then(|t| {
-                    self.arm
-                        .follow(t)
-                        .map_err(|e| SkillError::Ik(e.to_string()))
-                }),
+                Step::Line(target) => {
+                    motion::cartesian_line(&mut self.kin, q, target, limits, self.dt, &mut self.rng)
+                        .map_err(SkillError::from)
+                        .and_then(|t| {
+                            self.arm
+                                .follow(t)
+                                .map_err(|e| SkillError::Ik(e.to_string()))
+                        })
+                }
                 Step::Open(width) => self
                     .arm
                     .move_gripper(*width, 0.1)
@@ -684,7 +691,6 @@ impl<A: Arm> RobotSkills<A> {
         });
         if status == LeafStatus::Success {
             self.progress = Some((task, Stage::Above));
-            self.above = Some(self.arm.joint_state().q);
         }
         status
     }
@@ -703,7 +709,7 @@ impl<A: Arm> RobotSkills<A> {
         };
         let width = grip_width(&self.blocks[block]);
         let status = self.run(Action::Place, |s| {
-            // Straight down from where the hand is, keeping the yaw it carries the block with.
+            // Straight down from above the goal, keeping the yaw the block is carried with.
             let tcp = s.tcp();
             let targets = s.place_targets(block);
             let target = targets
@@ -715,11 +721,24 @@ impl<A: Arm> RobotSkills<A> {
                 })
                 .copied()
                 .ok_or_else(|| SkillError::Ik("no place pose".into()))?;
-            Ok(VecDeque::from([
+            let mut steps = VecDeque::new();
+            let dx = tcp.translation.vector - target.translation.vector;
+            if dx.x.hypot(dx.y) > ABOVE_TOLERANCE || dx.z < 0.0 {
+                // Not above the goal: an evasion took the arm away after the transport. A line
+                // from there straight to the goal would come in at a slant and sweep the block
+                // through its neighbours, so go back over the goal first, by a line too (it is
+                // high over the wall all the way, and slower than a joint move).
+                let above = s.above_area(&target);
+                let q = s.arm.joint_state().q;
+                motion::cartesian_line(&mut s.kin, q, &above, &s.limits, s.dt, &mut s.rng)?;
+                steps.push_back(Step::Line(above));
+            }
+            steps.extend([
                 Step::Line(target),
                 Step::Open((width + 0.02).min(2.0 * panda::FINGER_TRAVEL)),
                 Step::Wait(0.1),
-            ]))
+            ]);
+            Ok(steps)
         });
         if status == LeafStatus::Success {
             self.progress = Some((task, Stage::Placed));
@@ -809,9 +828,16 @@ impl<A: Arm> RobotSkills<A> {
     }
 }
 
-/// How near (rad, per joint) the arm must still be to where the transport left it for the
-/// placement to go straight down from there.
-const ABOVE_TOLERANCE: f64 = 0.01;
+/// Evasions move at this fraction of the Panda's limits, faster than work: a hand reaching in
+/// at 1 m/s past a robot standing still came within 0.098 m before the evasion got going.
+const EVADE_SPEED: f64 = 0.8;
+/// After an evasion, the robot goes back to work at this fraction of its working speed until the
+/// task step it resumed is done. At full speed its protective distance grew past a hand that
+/// had stopped half a metre away, the robot evaded again, and the two took turns forever.
+const RESUME_SPEED: f64 = 0.5;
+/// How far (m, in the table plane) the TCP may be from over its placement for the placement to
+/// go straight down from where it is.
+const ABOVE_TOLERANCE: f64 = 0.005;
 /// An evasion from a TCP more than this below the area's entry height rises first (m).
 const RISE_BEFORE_EVADE: f64 = 0.02;
 /// Solutions closer than this to a joint limit (rad or m) are not used.
@@ -897,6 +923,7 @@ impl<A: Arm> Skills for RobotSkills<A> {
     fn act(&mut self, a: Action, bb: &mut Blackboard, dt: f64) -> LeafStatus {
         match a {
             Action::Evade => {
+                self.resume_slow = true;
                 let safe = self.config.safe;
                 if self.script.is_none() && self.at(&safe, 0.01) {
                     // Hold there while the human stays.
