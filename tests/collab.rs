@@ -11,7 +11,7 @@ use tandem::twin::{TwinConfig, TwinReport};
 /// reaches into the shared storage unasked, at random times, 2 (S mod 5) times a minute).
 /// Every task is done, every brick ends within 5 mm and 5° of its goal (none off the table),
 /// and the hand never comes within 0.10 m of the robot. About 4 minutes in release on two
-/// cores, so it is ignored in the debug suite and `.ci/run` runs it in release. Seeds 0-19
+/// cores, so the README's test command skips it and `.ci/run` runs it on its own. Seeds 0-19
 /// also write the executive's journal, and replaying each must give the same commands:
 /// `cargo test --release --test collab -- --ignored --nocapture`.
 /// The first this many seeds also write their executive's journal, and each is replayed.
