@@ -128,7 +128,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: bool,
     /// The worker: `synthetic` (the default: a simulated worker who does the human's tasks),
-    /// `recorded:PATH` (CSV or JSON lines of tracker poses) or `live[:ADDR]` (JSON lines over
+    /// `console` (the simulated worker's hand, played from the console's buttons: you accept
+    /// or reject each offer and say when each task is done; needs --console), `recorded:PATH` (CSV or JSON lines of tracker poses) or `live[:ADDR]` (JSON lines over
     /// UDP; ADDR defaults to assets/cell.toml's). A recorded or live hand does no tasks, so it
     /// goes with --robot-only; the robot evades it.
     #[arg(long, value_name = "SOURCE")]
@@ -169,6 +170,22 @@ pub struct RunArgs {
     /// Write no journal.
     #[arg(long)]
     pub no_journal: bool,
+    /// Serve the worker's console (a web page: Gantt chart, dependency graph, current tasks,
+    /// buttons) on this address; 127.0.0.1:8080 when no address is given. Beyond loopback it
+    /// needs --console-token. The episode then runs at --speed times real time.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
+    pub console: Option<String>,
+    /// The token the console requires on every request (default: $TANDEM_CONSOLE_TOKEN).
+    /// Needed when --console listens beyond loopback.
+    #[arg(long, value_name = "TOKEN")]
+    pub console_token: Option<String>,
+    /// Keep the console up this long after the episode ends (s), so the page shows the end.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    pub console_hold: f64,
+    /// Keep simulated time at this many times wall time (default: 1 with --console or a live
+    /// hand, as fast as possible otherwise).
+    #[arg(long, value_name = "FACTOR")]
+    pub speed: Option<f64>,
 }
 
 /// `tandem replay`.

@@ -46,6 +46,7 @@
 pub mod bench;
 pub mod bt;
 pub mod cli;
+pub mod console;
 pub mod executive;
 pub mod gantt;
 pub mod human;

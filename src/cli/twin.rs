@@ -67,12 +67,43 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         ..TwinConfig::default()
     };
     let human = args.human.as_deref().unwrap_or("synthetic");
-    if !args.robot_only && human != "synthetic" {
+    if !args.robot_only && human != "synthetic" && human != "console" {
         return Err(CliError::bad_input(
-            "a collaborative episode has the simulated worker (--human synthetic); a \
-             recorded or live hand does no tasks, so use it with --robot-only",
+            "a collaborative episode has the simulated worker (--human synthetic, or console \
+             to play it); a recorded or live hand does no tasks, so use it with --robot-only",
         ));
     }
+    if human == "console" && (args.robot_only || args.console.is_none()) {
+        return Err(CliError::bad_input(
+            "--human console plays the worker from the console's buttons: it needs --console \
+             and a collaborative episode (no --robot-only)",
+        ));
+    }
+    if let Some(speed) = args.speed
+        && !(speed.is_finite() && speed > 0.0)
+    {
+        return Err(CliError::bad_input(format!(
+            "--speed {speed}: give a positive factor of real time"
+        )));
+    }
+    if !(args.console_hold.is_finite() && args.console_hold >= 0.0) {
+        return Err(CliError::bad_input(format!(
+            "--console-hold {}: give seconds, 0 or more",
+            args.console_hold
+        )));
+    }
+    config.pace = args.speed.or(args.console.as_ref().map(|_| 1.0));
+    let (console, buttons) = match &args.console {
+        Some(addr) => {
+            let (console, buttons) = start_console(args, addr, &set, human == "console")?;
+            (Some(console), buttons)
+        }
+        None => (None, None),
+    };
+    let mut buttons = buttons;
+    let mut feed = console
+        .as_ref()
+        .map(|c| crate::console::ConsoleFeed::new(c, &set));
     let sink = if args.no_rrd {
         None
     } else if let Some(url) = &args.connect {
@@ -106,6 +137,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(t) = trace.as_mut() {
         receivers.push(t);
     }
+    if let Some(f) = feed.as_mut() {
+        receivers.push(f);
+    }
     if receivers.is_empty() {
         receivers.push(&mut none);
     }
@@ -118,18 +152,24 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
                 "--reaches-per-minute {rate}: give a number of reaches per minute, 0 or more"
             )));
         }
-        let human = twin::Human::Worker(WorkerConfig {
+        let worker = WorkerConfig {
             reaches_per_minute: rate,
             ..WorkerConfig::default()
-        });
-        let report = twin::run_episode_with(&set, &config, human, telemetry)?;
+        };
+        let human = match buttons.as_mut() {
+            Some(b) => twin::Human::Played(worker, b),
+            None => twin::Human::Worker(worker),
+        };
+        let report = twin::run_episode_with(&set, &config, human, telemetry);
         (report, "collaborative episode")
     } else {
         let mut source = match args.human.as_deref() {
             Some(spec) if spec != "synthetic" => {
                 let (source, live) = hand_source(spec, &args.cell)?;
                 // Live poses arrive in wall time, so the episode must not run ahead of it.
-                config.pace_real_time = live;
+                if live {
+                    config.pace = Some(1.0);
+                }
                 Some(source)
             }
             Some(_) => {
@@ -144,10 +184,25 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             Some(s) => twin::Human::Hand(s.as_mut() as &mut dyn HandSource),
             None => twin::Human::Absent,
         };
-        let report = twin::run_episode_with(&set, &config, human, telemetry)?;
+        let report = twin::run_episode_with(&set, &config, human, telemetry);
         (report, "robot-only episode")
     };
     drop(tee);
+    if let Some(console) = console {
+        console.end_presses();
+        if let (Err(e), Some(f)) = (&report, feed.as_mut()) {
+            f.stopped(&e.to_string());
+        }
+        if args.console_hold > 0.0 {
+            eprintln!(
+                "console: the episode is over; the page stays up for {} s",
+                args.console_hold
+            );
+            std::thread::sleep(std::time::Duration::from_secs_f64(args.console_hold));
+        }
+        console.close();
+    }
+    let report = report?;
     if let (Some(path), Some(trace)) = (&args.record_hand, &trace) {
         std::fs::write(path, trace.recording().to_csv()).map_err(|e| CliError {
             code: 1,
@@ -167,6 +222,36 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     finish(&set.name, &report, args.json, kind)
+}
+
+/// Starts the console on `addr` and says where it is.
+fn start_console(
+    args: &RunArgs,
+    addr: &str,
+    set: &task::TaskSet,
+    buttons: bool,
+) -> Result<
+    (
+        crate::console::Console,
+        Option<crate::human::buttons::ChannelButtons>,
+    ),
+    CliError,
+> {
+    let addr: std::net::SocketAddr = addr.parse().map_err(|e| {
+        CliError::bad_input(format!(
+            "--console {addr}: give an address like 127.0.0.1:8080 ({e})"
+        ))
+    })?;
+    let token = args
+        .console_token
+        .clone()
+        .or_else(|| std::env::var("TANDEM_CONSOLE_TOKEN").ok())
+        .filter(|t| !t.is_empty());
+    let config = crate::console::ConsoleConfig { addr, token };
+    let (console, buttons) = crate::console::Console::start(&config, set, buttons)
+        .map_err(|e| CliError::bad_input(e.to_string()))?;
+    eprintln!("console: {}", console.url());
+    Ok((console, buttons))
 }
 
 fn viz_error(e: viz::VizError) -> CliError {
@@ -418,6 +503,7 @@ pub fn replay(args: &ReplayArgs) -> Result<(), CliError> {
             tick: executive.policy().tick(),
             stats: &stats,
             new_entries: &new_entries,
+            awaiting_done: &[],
         });
     })
     .map_err(bad)?;

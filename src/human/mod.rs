@@ -7,6 +7,7 @@
 //! moves makes the state [`HandState::Unknown`], and an unknown hand counts as a human in the
 //! shared area.
 
+pub mod buttons;
 pub mod calibration;
 pub mod guard;
 pub mod live;

@@ -139,6 +139,11 @@ pub struct SyntheticWorker {
     pub held_ticks: u64,
     /// How long the robot has stood still, as the worker sees it (s).
     robot_still_for: f64,
+    /// Offers wait for [`SyntheticWorker::answer`] (a person at the console) instead of
+    /// being answered by a draw.
+    answers_given: bool,
+    /// Offers awaiting such an answer.
+    open_offers: Vec<TaskIdx>,
 }
 
 /// What the worker sees of the robot.
@@ -207,7 +212,41 @@ impl SyntheticWorker {
             reaches: 0,
             held_ticks: 0,
             robot_still_for: 0.0,
+            answers_given: false,
+            open_offers: Vec::new(),
         }
+    }
+
+    /// A person answers the offers (through [`SyntheticWorker::answer`]); the hand still
+    /// does the accepted tasks.
+    pub fn with_answers_given(mut self) -> Self {
+        self.answers_given = true;
+        self
+    }
+
+    /// Whether `task` is offered and awaiting the person's answer.
+    pub fn is_offered(&self, task: TaskIdx) -> bool {
+        self.open_offers.contains(&task)
+    }
+
+    /// The person's answer to an offer, given at `now`.
+    pub fn answer(&mut self, task: TaskIdx, accept: bool, now: f64) -> Result<(), String> {
+        let Some(at) = self.open_offers.iter().position(|&t| t == task) else {
+            return Err(format!(
+                "{} is not offered to the worker now",
+                self.set.tasks.get(task).map_or("?", |t| t.id.as_str())
+            ));
+        };
+        self.open_offers.remove(at);
+        self.answers.push(Answer {
+            time: now,
+            task,
+            accept,
+        });
+        if accept {
+            self.assign(task);
+        }
+        Ok(())
     }
 
     pub fn agent(&self) -> AgentIdx {
@@ -223,6 +262,12 @@ impl SyntheticWorker {
 
     /// The executive offers a task: the answer comes after the response delay.
     pub fn offer(&mut self, task: TaskIdx, now: f64) {
+        if self.answers_given {
+            if !self.open_offers.contains(&task) {
+                self.open_offers.push(task);
+            }
+            return;
+        }
         let reject = self.set.tasks[task]
             .option_for(self.agent)
             .map_or(1.0, |o| o.reject);
@@ -240,6 +285,7 @@ impl SyntheticWorker {
     pub fn withdraw(&mut self, task: TaskIdx) {
         self.queue.retain(|t| *t != task);
         self.offers.retain(|(_, t, _)| *t != task);
+        self.open_offers.retain(|t| *t != task);
     }
 
     /// Answers given since the last call.

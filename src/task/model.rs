@@ -239,6 +239,37 @@ pub struct TaskSet {
 }
 
 impl TaskSet {
+    /// Each task's place in a drawing of the dependency graph: its layer (the longest chain of
+    /// predecessors) and its row within the layer, so the graph reads left to right as the job
+    /// is built. Task sets are acyclic (the loader refuses cycles), so `n` passes settle every
+    /// layer.
+    pub fn graph_layout(&self) -> Vec<(usize, usize)> {
+        let n = self.tasks.len();
+        let mut depth = vec![0usize; n];
+        for _ in 0..n {
+            let mut changed = false;
+            for (t, task) in self.tasks.iter().enumerate() {
+                let d = task.after.iter().map(|&p| depth[p] + 1).max().unwrap_or(0);
+                if d != depth[t] {
+                    depth[t] = d;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let mut used = std::collections::BTreeMap::<usize, usize>::new();
+        (0..n)
+            .map(|t| {
+                let r = used.entry(depth[t]).or_default();
+                let row = *r;
+                *r += 1;
+                (depth[t], row)
+            })
+            .collect()
+    }
+
     pub fn task_index(&self, id: &str) -> Option<TaskIdx> {
         self.tasks.iter().position(|t| t.id == id)
     }

@@ -19,6 +19,7 @@ use super::telemetry::{ExecutiveView, NoTelemetry, Telemetry, TickView};
 use crate::bt::{Blackboard, DueTask, RobotTree};
 use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive, Timed, journal};
 use crate::human::HandSource;
+use crate::human::buttons::{Press, Refusal, WorkerButtons};
 use crate::human::synthetic::{RobotSeen, SyntheticWorker, WorkerConfig};
 use crate::robot::driver::Stop as _;
 use crate::robot::kinematics::RobotModel;
@@ -50,8 +51,9 @@ pub struct TwinConfig {
     pub linger: f64,
     /// When the robot evades the worker's hand.
     pub safety: SafetyParams,
-    /// Keep simulated time from running ahead of wall time (for live hand poses).
-    pub pace_real_time: bool,
+    /// Keep simulated time from running ahead of wall time times this factor (1 for live hand
+    /// poses; a console may run the twin faster). `None` runs as fast as the machine can.
+    pub pace: Option<f64>,
     /// Write the executive's journal here (JSON lines; `tandem replay` reads it).
     pub journal: Option<std::path::PathBuf>,
 }
@@ -67,7 +69,7 @@ impl Default for TwinConfig {
             skills: SkillConfig::default(),
             linger: 1.0,
             safety: SafetyParams::default(),
-            pace_real_time: false,
+            pace: None,
             journal: None,
         }
     }
@@ -183,6 +185,9 @@ pub enum Human<'a> {
     Hand(&'a mut dyn HandSource),
     /// The simulated worker, who does the human's tasks.
     Worker(WorkerConfig),
+    /// The simulated worker's hand, played by a person through `buttons`: the person accepts
+    /// or rejects each offer, and confirms each task done once the hand has placed its brick.
+    Played(WorkerConfig, &'a mut dyn WorkerButtons),
 }
 
 /// One episode in the physics cell.
@@ -205,10 +210,11 @@ pub fn run_episode_with(
     if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
         return Err(TwinError::NoBlock { task: t.id.clone() });
     }
-    let (mut hand, worker_config) = match human {
-        Human::Absent => (None, None),
-        Human::Hand(h) => (Some(h), None),
-        Human::Worker(w) => (None, Some(w)),
+    let (mut hand, worker_config, mut buttons) = match human {
+        Human::Absent => (None, None, None),
+        Human::Hand(h) => (Some(h), None, None),
+        Human::Worker(w) => (None, Some(w), None),
+        Human::Played(w, b) => (None, Some(w), Some(b)),
     };
     let mut set = set.clone();
     let human_agent = match &worker_config {
@@ -249,9 +255,18 @@ pub fn run_episode_with(
             area.clone(),
             w,
             config.seed ^ 0x0077_0e4e,
-        )),
+        ))
+        .map(|w| {
+            if buttons.is_some() {
+                w.with_answers_given()
+            } else {
+                w
+            }
+        }),
         _ => None,
     };
+    // The worker's completions the cell has seen, awaiting the person's "done".
+    let mut awaiting_done: Vec<usize> = Vec::new();
     let arm = SimArm::new(&mut cell, config.skills.home)?;
     let mut skills = RobotSkills::new(
         arm,
@@ -335,6 +350,20 @@ pub fn run_episode_with(
                 released: p.released,
             });
             let palm = w.palm().translation.vector.into();
+            if let Some(b) = buttons.as_deref_mut() {
+                while let Some(pressed) = b.next_press(now) {
+                    let verdict = take_press(
+                        pressed.press,
+                        now,
+                        w,
+                        &set,
+                        executive.job(),
+                        &mut awaiting_done,
+                        &mut pending,
+                    );
+                    pressed.answer(verdict);
+                }
+            }
             // Answers first: an accepted task starts in the same tick as its answer.
             for a in w.take_answers() {
                 let (task, agent) = (a.task, w.agent());
@@ -347,7 +376,18 @@ pub fn run_episode_with(
                     },
                 });
             }
-            pending.extend(observer.observe(now, &cell, w.agent(), work, palm));
+            let seen = observer.observe(now, &cell, w.agent(), work, palm);
+            for timed in seen {
+                match timed.event {
+                    // A played worker's task ends when the person says so, not when the cell
+                    // sees the brick down: as in the real cell, where only the button tells.
+                    Event::Completed { task, .. } if buttons.is_some() => {
+                        awaiting_done.push(task);
+                        next_update = now;
+                    }
+                    _ => pending.push(timed),
+                }
+            }
         }
         if !pending.is_empty() || now >= next_update {
             let events = std::mem::take(&mut pending);
@@ -390,6 +430,7 @@ pub fn run_episode_with(
                 tick: executive.policy().tick(),
                 stats: &stats,
                 new_entries: &new_entries,
+                awaiting_done: &awaiting_done,
             });
         }
         if executive.job().all_done() && done_at.is_none() {
@@ -403,8 +444,10 @@ pub fn run_episode_with(
             skills.arm.stop();
             break;
         }
-        if config.pace_real_time && steps.is_multiple_of(10) {
-            let ahead = now - wall.elapsed().as_secs_f64();
+        if let Some(speed) = config.pace
+            && steps.is_multiple_of(10)
+        {
+            let ahead = now / speed - wall.elapsed().as_secs_f64();
             if ahead > 0.0 {
                 std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
             }
@@ -528,6 +571,58 @@ pub fn run_episode_with(
         .map(|l| crate::executive::Describe(&set, l).to_string())
         .collect();
     Ok(report)
+}
+
+/// Carries out one press of the played worker's buttons, or says why not.
+fn take_press(
+    press: Press,
+    now: f64,
+    worker: &mut SyntheticWorker,
+    set: &TaskSet,
+    job: &crate::executive::job::JobState,
+    awaiting_done: &mut Vec<usize>,
+    pending: &mut Vec<Timed>,
+) -> Result<String, Refusal> {
+    let id = |task: usize| set.tasks.get(task).map_or("?", |t| t.id.as_str());
+    match press {
+        Press::Answer { task, accept } => {
+            worker
+                .answer(task, accept, now)
+                .map_err(Refusal::Conflict)?;
+            Ok(format!(
+                "{} {}",
+                if accept { "accepted" } else { "rejected" },
+                id(task)
+            ))
+        }
+        Press::Done { task } => {
+            if let Some(at) = awaiting_done.iter().position(|&t| t == task) {
+                awaiting_done.remove(at);
+                pending.push(Timed {
+                    time: now,
+                    event: Event::Completed {
+                        task,
+                        agent: worker.agent(),
+                    },
+                });
+                return Ok(format!("{} done", id(task)));
+            }
+            let status = job.tasks().get(task).map(|r| r.status);
+            let mine = |agent: usize| agent == worker.agent();
+            use crate::executive::job::Status;
+            Err(Refusal::Conflict(match status {
+                Some(Status::Running { agent, .. }) if mine(agent) => format!(
+                    "{} is not finished: the cell has not yet seen its brick placed and the hand withdrawn",
+                    id(task)
+                ),
+                Some(Status::Assigned { agent } | Status::Offered { agent }) if mine(agent) => {
+                    format!("{} has not started", id(task))
+                }
+                Some(Status::Done { .. }) => format!("{} is already done", id(task)),
+                _ => format!("{} is not the worker's task", id(task)),
+            }))
+        }
+    }
 }
 
 /// Whether every task that `task` builds on has finished its execution (its block is placed):

@@ -41,6 +41,8 @@ pub struct ExecutiveView<'a> {
     pub stats: &'a PlanStats,
     /// The log entries (events in, commands out) added by this update, as text.
     pub new_entries: &'a [(f64, String)],
+    /// The played worker's tasks whose bricks the cell has seen placed, awaiting "done".
+    pub awaiting_done: &'a [usize],
 }
 
 /// A receiver of an episode's progress.

@@ -192,35 +192,13 @@ fn actual_boxes(set: &TaskSet, job: &JobState, now: f64) -> rerun::Boxes2D {
         .with_radii([0.08])
 }
 
-/// Nodes placed in layers by their longest chain of predecessors, so the graph reads left to
-/// right like the wall is built.
+/// Nodes placed by [`TaskSet::graph_layout`].
 fn graph_nodes(set: &TaskSet, job: &JobState) -> rerun::GraphNodes {
     let n = set.tasks.len();
-    let mut depth = vec![0usize; n];
-    // Task files are acyclic (the loader refuses cycles), so n passes settle every depth.
-    for _ in 0..n {
-        let mut changed = false;
-        for (t, task) in set.tasks.iter().enumerate() {
-            let d = task.after.iter().map(|&p| depth[p] + 1).max().unwrap_or(0);
-            if d != depth[t] {
-                depth[t] = d;
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-    let mut row = vec![0usize; n];
-    let mut used = std::collections::BTreeMap::<usize, usize>::new();
-    for t in 0..n {
-        let r = used.entry(depth[t]).or_default();
-        row[t] = *r;
-        *r += 1;
-    }
+    let layout = set.graph_layout();
     let ids: Vec<String> = set.tasks.iter().map(|t| t.id.clone()).collect();
     let positions: Vec<[f32; 2]> = (0..n)
-        .map(|t| [depth[t] as f32 * 120.0, row[t] as f32 * 70.0])
+        .map(|t| [layout[t].0 as f32 * 120.0, layout[t].1 as f32 * 70.0])
         .collect();
     let labels: Vec<String> = set
         .tasks

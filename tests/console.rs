@@ -1,0 +1,627 @@
+//! The worker's console, end to end: `tandem run --human console --console` serves the page,
+//! headless Chromium (Debian's `chromium` and `chromium-driver`, driven over WebDriver) plays
+//! the worker, and the journal shows what the executive saw.
+//!
+//! Without Chromium the browser test says so and passes, unless `TANDEM_REQUIRE_BROWSER=1`
+//! (`.ci/run` installs both packages and sets it). The HTTP test needs no browser.
+
+use std::io::{BufRead as _, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use base64::Engine as _;
+use serde_json::{Value, json};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+
+fn agent() -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .timeout_global(Some(Duration::from_secs(60)))
+        .build()
+        .into()
+}
+
+/// Sends a request; returns the status and the body as JSON (or as a JSON string).
+fn http(method: &str, url: &str, body: Option<&str>, headers: &[(&str, &str)]) -> (u16, Value) {
+    let agent = agent();
+    let result = match (method, body) {
+        ("GET", _) => {
+            let mut r = agent.get(url);
+            for (k, v) in headers {
+                r = r.header(*k, *v);
+            }
+            r.call()
+        }
+        ("DELETE", _) => agent.delete(url).call(),
+        (_, body) => {
+            let mut r = agent.post(url).header("Content-Type", "application/json");
+            for (k, v) in headers {
+                r = r.header(*k, *v);
+            }
+            r.send(body.unwrap_or("{}"))
+        }
+    };
+    let mut response = result.unwrap_or_else(|e| panic!("{method} {url}: {e}"));
+    let status = response.status().as_u16();
+    let text = response
+        .body_mut()
+        .read_to_string()
+        .unwrap_or_else(|e| panic!("{method} {url}: reading the body: {e}"));
+    let value = serde_json::from_str(&text).unwrap_or(Value::String(text));
+    (status, value)
+}
+
+/// A `tandem run` with the console, and the console's address.
+struct Episode {
+    child: Child,
+    url: String,
+    stderr: std::sync::mpsc::Receiver<String>,
+}
+
+impl Episode {
+    fn start(extra: &[&str]) -> Episode {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+            .args(["run", "tasks/wall.toml", "--no-rrd", "--json"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("tandem starts");
+        let stderr = child.stderr.take().expect("piped stderr");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                eprintln!("tandem: {line}");
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let url = loop {
+            let line = rx
+                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+                .expect("tandem prints the console's address");
+            if let Some(url) = line.strip_prefix("console: http") {
+                break format!("http{url}");
+            }
+        };
+        Episode {
+            child,
+            url,
+            stderr: rx,
+        }
+    }
+
+    /// Waits for the exit and returns the status and the JSON report.
+    fn finish(mut self) -> (std::process::ExitStatus, Value) {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            if let Some(status) = self.child.try_wait().expect("wait") {
+                let mut out = String::new();
+                use std::io::Read as _;
+                self.child
+                    .stdout
+                    .take()
+                    .expect("piped stdout")
+                    .read_to_string(&mut out)
+                    .expect("stdout");
+                let report = serde_json::from_str(out.trim()).unwrap_or(Value::Null);
+                return (status, report);
+            }
+            assert!(Instant::now() < deadline, "tandem did not exit");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+impl Drop for Episode {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        while self.stderr.try_recv().is_ok() {}
+    }
+}
+
+fn journal_lines(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .expect("the journal")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a journal line is JSON"))
+        .collect()
+}
+
+/// Bad presses get a 4xx and a reason; a console beyond loopback needs a token; with one,
+/// every route needs it.
+#[test]
+fn the_console_refuses_bad_requests_with_a_reason() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("console-http");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let journal = dir.join("journal.jsonl");
+    let episode = Episode::start(&[
+        "--human",
+        "console",
+        "--console",
+        "127.0.0.1:0",
+        "--console-hold",
+        "0",
+        "--max-time",
+        "20",
+        "--journal",
+        journal.to_str().expect("utf-8 path"),
+    ]);
+    let url = episode.url.clone();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let state = loop {
+        // 503 until the episode's first update.
+        let (status, state) = http("GET", &format!("{url}state"), None, &[]);
+        if status == 200 {
+            break state;
+        }
+        assert_eq!(status, 503, "{state}");
+        assert!(Instant::now() < deadline, "no state");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(state["job"], "wall");
+    let (status, page) = http("GET", &url, None, &[]);
+    assert_eq!(status, 200);
+    assert!(page.as_str().is_some_and(|p| p.contains("id=\"gantt\"")));
+    let cases: [(&str, &str, u16, &str); 7] = [
+        ("/api/answer", "not json", 400, "must be JSON"),
+        ("/api/answer", r#"{"task": "t01"}"#, 400, "accept"),
+        (
+            "/api/answer",
+            r#"{"task": "t99", "accept": true}"#,
+            404,
+            "no task `t99`",
+        ),
+        (
+            "/api/done",
+            r#"{"task": "t00"}"#,
+            409,
+            "not the worker's task",
+        ),
+        (
+            "/api/answer",
+            r#"{"task": "t02", "accept": true}"#,
+            409,
+            "not offered",
+        ),
+        (
+            "/api/done",
+            r#"{"task": "t01", "extra": 1}"#,
+            400,
+            "unknown field",
+        ),
+        ("/nowhere", "{}", 404, "no such page"),
+    ];
+    for (path, body, code, reason) in cases {
+        let (status, reply) = http("POST", &format!("{url}{}", &path[1..]), Some(body), &[]);
+        let error = reply["error"].as_str().unwrap_or_default().to_string();
+        assert_eq!(status, code, "{path} {body}: {reply}");
+        assert!(
+            error.contains(reason),
+            "{path} {body}: `{error}` lacks `{reason}`"
+        );
+    }
+    let (status, _) = http("GET", &format!("{url}api/done"), None, &[]);
+    assert_eq!(status, 405);
+    drop(episode);
+
+    // Beyond loopback without a token: refused before anything listens.
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["run", "--no-rrd", "--no-journal", "--console", "0.0.0.0:0"])
+        .env_remove("TANDEM_CONSOLE_TOKEN")
+        .output()
+        .expect("tandem runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("without a token"));
+
+    // With a token, every route needs it: as a header or in the query.
+    let token = "s3cret-token";
+    let episode = Episode::start(&[
+        "--console",
+        "127.0.0.1:0",
+        "--console-token",
+        token,
+        "--console-hold",
+        "0",
+        "--max-time",
+        "10",
+        "--no-journal",
+    ]);
+    let base = episode.url.split('?').next().expect("url").to_string();
+    assert!(episode.url.ends_with(&format!("?token={token}")));
+    assert_eq!(http("GET", &format!("{base}state"), None, &[]).0, 401);
+    assert_eq!(
+        http("GET", &format!("{base}state?token=wrong-token"), None, &[]).0,
+        403
+    );
+    assert_eq!(
+        http("GET", &format!("{base}state?token={token}"), None, &[]).0,
+        200
+    );
+    let bearer = format!("Bearer {token}");
+    assert_eq!(
+        http(
+            "GET",
+            &format!("{base}state"),
+            None,
+            &[("Authorization", &bearer)]
+        )
+        .0,
+        200
+    );
+    // The simulated worker is not played from this console.
+    let (status, reply) = http(
+        "POST",
+        &format!("{base}api/done?token={token}"),
+        Some(r#"{"task": "t01"}"#),
+        &[],
+    );
+    assert_eq!(status, 409, "{reply}");
+}
+
+/// A WebDriver session with chromedriver.
+struct Browser {
+    driver: Child,
+    base: String,
+    session: String,
+}
+
+impl Browser {
+    fn start() -> Browser {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let driver = Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver starts");
+        let base = format!("http://127.0.0.1:{port}");
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            let ready = agent()
+                .get(format!("{base}/status"))
+                .call()
+                .ok()
+                .and_then(|mut r| r.body_mut().read_to_string().ok())
+                .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+                .is_some_and(|v| v["value"]["ready"] == true);
+            if ready {
+                break;
+            }
+            assert!(Instant::now() < deadline, "chromedriver did not get ready");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("chromium-{port}"));
+        let capabilities = json!({"capabilities": {"alwaysMatch": {
+            "browserName": "chrome",
+            "goog:chromeOptions": {
+                "binary": CHROMIUM,
+                // A tablet-sized window; no network beyond loopback is reachable here, so
+                // Chromium's background traffic is switched off.
+                "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                         "--no-first-run", "--disable-background-networking",
+                         "--disable-component-update", "--disable-sync",
+                         "--disable-dev-shm-usage", "--window-size=1024,768",
+                         format!("--user-data-dir={}", profile.display())]
+            }
+        }}});
+        let (status, reply) = http(
+            "POST",
+            &format!("{base}/session"),
+            Some(&capabilities.to_string()),
+            &[],
+        );
+        assert_eq!(status, 200, "a WebDriver session: {reply}");
+        let session = reply["value"]["sessionId"]
+            .as_str()
+            .expect("a session id")
+            .to_string();
+        Browser {
+            driver,
+            base,
+            session,
+        }
+    }
+
+    fn call(&self, method: &str, path: &str, body: Value) -> Value {
+        let url = format!("{}/session/{}{path}", self.base, self.session);
+        let (status, reply) = http(method, &url, Some(&body.to_string()), &[]);
+        assert_eq!(status, 200, "{method} {path}: {reply}");
+        reply["value"].clone()
+    }
+
+    fn go(&self, url: &str) {
+        self.call("POST", "/url", json!({ "url": url }));
+    }
+
+    fn script(&self, script: &str) -> Value {
+        self.call(
+            "POST",
+            "/execute/sync",
+            json!({ "script": script, "args": [] }),
+        )
+    }
+
+    /// The first element matching `css`, if any.
+    fn find(&self, css: &str) -> Option<String> {
+        let url = format!("{}/session/{}/elements", self.base, self.session);
+        let body = json!({ "using": "css selector", "value": css }).to_string();
+        let (_, reply) = http("POST", &url, Some(&body), &[]);
+        reply["value"]
+            .as_array()
+            .and_then(|a| a.first())
+            .and_then(|e| e.as_object())
+            .and_then(|e| e.values().next())
+            .and_then(Value::as_str)
+            .map(str::to_string)
+    }
+
+    /// Clicks `element` as a user does; `false` when the page redrew it away meanwhile.
+    fn click(&self, element: &str) -> bool {
+        let url = format!(
+            "{}/session/{}/element/{element}/click",
+            self.base, self.session
+        );
+        http("POST", &url, Some("{}"), &[]).0 == 200
+    }
+
+    /// Focuses `element` and types `text` on the keyboard.
+    fn type_into(&self, element: &str, text: &str) -> bool {
+        let url = format!(
+            "{}/session/{}/element/{element}/value",
+            self.base, self.session
+        );
+        let body = json!({ "text": text }).to_string();
+        http("POST", &url, Some(&body), &[]).0 == 200
+    }
+
+    fn screenshot(&self, path: &Path) {
+        let png = self.call("GET", "/screenshot", Value::Null);
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(png.as_str().expect("base64"))
+            .expect("a PNG");
+        std::fs::write(path, bytes).expect("write the screenshot");
+    }
+
+    fn wait_for(&self, what: &str, timeout: Duration, mut ready: impl FnMut(&Browser) -> bool) {
+        let deadline = Instant::now() + timeout;
+        while !ready(self) {
+            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let url = format!("{}/session/{}", self.base, self.session);
+        let _ = agent().delete(&url).call();
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The issue's end-to-end bar: play the worker in headless Chromium, reject the first offer
+/// and see it go to the robot, then accept and confirm until the wall stands.
+#[test]
+fn a_worker_plays_the_twin_from_the_console_in_chromium() {
+    let required = std::env::var("TANDEM_REQUIRE_BROWSER").is_ok_and(|v| v == "1");
+    if !(Path::new(CHROMIUM).exists() && Path::new(CHROMEDRIVER).exists()) {
+        assert!(
+            !required,
+            "TANDEM_REQUIRE_BROWSER=1 but {CHROMIUM} or {CHROMEDRIVER} is missing (apt-get install chromium chromium-driver)"
+        );
+        eprintln!(
+            "skipped: no {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium chromium-driver)"
+        );
+        return;
+    }
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("target/tmp has a parent")
+        .join("console-e2e");
+    std::fs::create_dir_all(&out).expect("target/console-e2e");
+    let journal = out.join("journal.jsonl");
+    let episode = Episode::start(&[
+        "--seed",
+        "0",
+        "--human",
+        "console",
+        "--console",
+        "127.0.0.1:0",
+        "--speed",
+        "4",
+        "--console-hold",
+        "5",
+        "--max-time",
+        "400",
+        "--journal",
+        journal.to_str().expect("utf-8 path"),
+    ]);
+    let browser = Browser::start();
+    browser.go(&episode.url);
+    let state = |b: &Browser| b.script("return document.getElementById('status').dataset.state");
+    browser.wait_for("the page to connect", Duration::from_secs(20), |b| {
+        state(b) == "running"
+    });
+
+    // 1. Reject the first offer; it goes to the robot on the page.
+    let mut reject = None;
+    browser.wait_for("an offer", Duration::from_secs(30), |b| {
+        reject = b.find("button[data-action=reject]");
+        reject.is_some()
+    });
+    let rejected = browser
+        .script("return document.querySelector('button[data-action=reject]').dataset.task")
+        .as_str()
+        .expect("the offer names its task")
+        .to_string();
+    assert!(
+        browser.click(&reject.expect("found")),
+        "the reject button clicks"
+    );
+    let on_robot = format!(
+        "const bar = document.querySelector('rect[data-lane=plan][data-task={rejected}]'); \
+         const log = document.getElementById('log').textContent; \
+         return !!bar && bar.dataset.agent === 'robot' && log.includes('human rejects {rejected}');"
+    );
+    browser.wait_for(
+        "the rejected task in the robot's plan lane and the log",
+        Duration::from_secs(10),
+        |b| b.script(&on_robot) == true,
+    );
+    browser.screenshot(&out.join("rejected.png"));
+
+    // 2. Accept every further offer (the first by keyboard) and confirm every task done.
+    let (mut accepted, mut confirmed, mut by_keyboard) = (0usize, 0usize, 0usize);
+    let started = Instant::now();
+    while state(&browser) != "done" {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the job did not finish"
+        );
+        assert_ne!(state(&browser), "stopped", "the episode stopped");
+        if let Some(button) = browser.find("button[data-action=accept]") {
+            let task = browser
+                .script("return document.querySelector('button[data-action=accept]').dataset.task");
+            // The first answer by keyboard: focus the button, press A.
+            let pressed = if by_keyboard == 0 {
+                let typed = browser.type_into(&button, "a");
+                by_keyboard += usize::from(typed);
+                typed
+            } else {
+                let clicked = browser.click(&button);
+                accepted += usize::from(clicked);
+                clicked
+            };
+            if !pressed {
+                // The page redrew the button away meanwhile; look again.
+                continue;
+            }
+            let gone = format!(
+                "return !document.querySelector('#accept-{}')",
+                task.as_str().unwrap_or("")
+            );
+            browser.wait_for("the offer to go", Duration::from_secs(5), |b| {
+                b.script(&gone) == true
+            });
+        }
+        if let Some(button) = browser.find("button[data-action=done][data-ready=true]") {
+            let task = browser.script(
+                "return document.querySelector('button[data-action=done][data-ready=true]').dataset.task",
+            );
+            if browser.click(&button) {
+                confirmed += 1;
+                let gone = format!(
+                    "return !document.querySelector('button[data-ready=true][data-task={}]')",
+                    task.as_str().unwrap_or("")
+                );
+                browser.wait_for("the task to be done", Duration::from_secs(5), |b| {
+                    b.script(&gone) == true
+                });
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // The whole page, still at a tablet's width.
+    browser.call(
+        "POST",
+        "/window/rect",
+        json!({"width": 1024, "height": 1500}),
+    );
+    browser.screenshot(&out.join("console.png"));
+    let last = browser.script("return window.tandemConsole.last");
+    let task = last["tasks"]
+        .as_array()
+        .and_then(|t| t.iter().find(|t| t["id"] == rejected.as_str()))
+        .expect("the rejected task on the page")
+        .clone();
+    assert_eq!(task["agent"], "robot", "{task}");
+    assert_eq!(task["status"], "done");
+    let latencies: Vec<f64> = browser
+        .script("return window.tandemConsole.latencies")
+        .as_array()
+        .expect("latencies")
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    assert!(latencies.len() >= 10, "too few changes seen: {latencies:?}");
+    let n = latencies.len();
+    let max = latencies.iter().cloned().fold(f64::MIN, f64::max);
+    let med = median(latencies.clone());
+    eprintln!(
+        "console latency, executive change to browser: median {med:.1} ms, max {max:.1} ms over {n} changes; \
+         accepted {accepted} by click and {by_keyboard} by key, confirmed {confirmed} done"
+    );
+    std::fs::write(
+        out.join("latency.json"),
+        json!({ "median_ms": med, "max_ms": max, "changes": n, "latencies_ms": latencies })
+            .to_string(),
+    )
+    .expect("write latency.json");
+    drop(browser);
+
+    let (status, report) = episode.finish();
+    assert!(status.success(), "tandem failed: {report}");
+    assert_eq!(report["tasks_done"], report["tasks_total"], "{report}");
+
+    // The executive saw it the same way: the rejection, then the robot's assignment, and one
+    // completion by the human per confirmation.
+    let lines = journal_lines(&journal);
+    let updates: Vec<&Value> = lines.iter().filter_map(|l| l.get("update")).collect();
+    let position = |pred: &dyn Fn(&Value) -> bool, field: &str| {
+        updates.iter().position(|u| {
+            u[field]
+                .as_array()
+                .is_some_and(|items| items.iter().any(pred))
+        })
+    };
+    let rejected_at = position(
+        &|e| e["event"] == "rejected" && e["task"] == rejected.as_str() && e["agent"] == "human",
+        "events",
+    )
+    .expect("the journal has the rejection");
+    let assigned_at = position(
+        &|c| c["command"] == "assign" && c["task"] == rejected.as_str() && c["agent"] == "robot",
+        "commands",
+    )
+    .expect("the journal has the robot's assignment");
+    assert!(rejected_at < assigned_at);
+    let human_done = updates
+        .iter()
+        .flat_map(|u| u["events"].as_array().cloned().unwrap_or_default())
+        .filter(|e| e["event"] == "completed" && e["agent"] == "human")
+        .count();
+    assert_eq!(human_done, confirmed);
+    assert_eq!(report["tasks_by_agent"]["human"], confirmed);
+
+    // And the journal replays to the same commands.
+    let replay = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["replay", journal.to_str().expect("utf-8 path")])
+        .output()
+        .expect("tandem replay runs");
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+}
