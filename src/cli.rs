@@ -182,6 +182,13 @@ pub struct RunArgs {
     /// Keep the console up this long after the episode ends (s), so the page shows the end.
     #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
     pub console_hold: f64,
+    /// The arm: `sim` (the default: the twin's simulated Panda), `franka:IP` (the real Panda
+    /// over FCI, built with `--features franka`; the twin mirrors its measured joints as the
+    /// monitor, in real time) or `ideal[:fail-at=SECONDS]` (a stand-in that follows every
+    /// trajectory exactly, mirrored the same way: the live cell's code path without hardware,
+    /// optionally losing its connection at SECONDS).
+    #[arg(long, value_name = "ARM", default_value = "sim")]
+    pub arm: String,
     /// Keep simulated time at this many times wall time (default: 1 with --console or a live
     /// hand, as fast as possible otherwise).
     #[arg(long, value_name = "FACTOR")]

@@ -191,6 +191,33 @@ fn bad_arguments_exit_2_with_a_reason() {
         ),
         (vec!["schedule", "tasks/nope.toml"], "nope.toml"),
         (vec!["generate", "--case", "9"], "9"),
+        (
+            vec!["run", "--no-rrd", "--arm", "robotic"],
+            "--arm `robotic`",
+        ),
+        (
+            vec!["run", "--no-rrd", "--arm", "ideal:fail-at=soon"],
+            "ideal:fail-at=SECONDS",
+        ),
+        (
+            vec!["run", "--no-rrd", "--human", "console"],
+            "needs --console",
+        ),
+        (
+            vec![
+                "run",
+                "--no-rrd",
+                "--console",
+                "127.0.0.1:0",
+                "--speed",
+                "0",
+            ],
+            "--speed 0",
+        ),
+        (
+            vec!["run", "--no-rrd", "--console", "localhost"],
+            "--console localhost",
+        ),
     ] {
         let out = tandem(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -361,4 +388,25 @@ fn replay_names_a_broken_journal_line_and_an_empty_file() {
     let out = tandem(&["replay", "no/such/journal.jsonl"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/journal.jsonl"));
+}
+
+/// Without the `franka` feature the real arm is refused with how to get it; with it, a robot
+/// that is not there is an error naming the address.
+#[test]
+fn the_real_arm_is_named_when_it_cannot_be_had() {
+    let out = tandem(&[
+        "run",
+        "--no-rrd",
+        "--no-journal",
+        "--arm",
+        "franka:192.0.2.1",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if cfg!(feature = "franka") {
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains("192.0.2.1"), "{err}");
+    } else {
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("--features franka"), "{err}");
+    }
 }

@@ -265,6 +265,49 @@ fn the_console_refuses_bad_requests_with_a_reason() {
     assert_eq!(status, 409, "{reply}");
 }
 
+/// The live cell's stop reaches the page: the stand-in arm loses its link, the arm stops and
+/// the console says why.
+#[test]
+fn the_console_shows_why_the_arm_stopped() {
+    let episode = Episode::start(&[
+        "--arm",
+        "ideal:fail-at=2",
+        "--console",
+        "127.0.0.1:0",
+        "--speed",
+        "4",
+        "--console-hold",
+        "5",
+        "--no-journal",
+    ]);
+    let url = episode.url.clone();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let state = loop {
+        let (status, state) = http("GET", &format!("{url}state"), None, &[]);
+        if status == 200 && state["state"] == "stopped" {
+            break state;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the page never showed the stop: {state}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let message = state["message"].as_str().unwrap_or_default();
+    assert!(
+        message.contains("the arm stopped: communication lost"),
+        "{message}"
+    );
+    let (status, report) = episode.finish();
+    assert_eq!(status.code(), Some(1), "{report}");
+    assert!(
+        report["stopped"]
+            .as_str()
+            .is_some_and(|s| s.contains("communication lost")),
+        "{report}"
+    );
+}
+
 /// A WebDriver session with chromedriver.
 struct Browser {
     driver: Child,

@@ -143,8 +143,17 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if receivers.is_empty() {
         receivers.push(&mut none);
     }
+    let mut external = external_arm(&args.arm, &config)?;
+    if external.as_ref().is_some_and(|(_, real_time)| *real_time) {
+        // A real arm moves in real time; the twin cannot run ahead of it.
+        config.pace = Some(1.0);
+    }
     let mut tee = Tee(receivers);
     let telemetry: &mut dyn Telemetry = &mut tee;
+    let arm = match external.as_mut() {
+        Some((a, _)) => twin::ArmChoice::External(a.as_mut()),
+        None => twin::ArmChoice::Sim,
+    };
     let (report, kind) = if !args.robot_only {
         let rate = args.reaches_per_minute;
         if !(rate.is_finite() && rate >= 0.0) {
@@ -160,7 +169,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             Some(b) => twin::Human::Played(worker, b),
             None => twin::Human::Worker(worker),
         };
-        let report = twin::run_episode_with(&set, &config, human, telemetry);
+        let report = twin::run_episode_on(&set, &config, human, arm, telemetry);
         (report, "collaborative episode")
     } else {
         let mut source = match args.human.as_deref() {
@@ -184,14 +193,14 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             Some(s) => twin::Human::Hand(s.as_mut() as &mut dyn HandSource),
             None => twin::Human::Absent,
         };
-        let report = twin::run_episode_with(&set, &config, human, telemetry);
+        let report = twin::run_episode_on(&set, &config, human, arm, telemetry);
         (report, "robot-only episode")
     };
     drop(tee);
     if let Some(console) = console {
         console.end_presses();
         if let (Err(e), Some(f)) = (&report, feed.as_mut()) {
-            f.stopped(&e.to_string());
+            f.failed(&e.to_string());
         }
         if args.console_hold > 0.0 {
             eprintln!(
@@ -222,6 +231,65 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     finish(&set.name, &report, args.json, kind)
+}
+
+/// An arm outside the twin, and whether it moves in real time.
+type External = (Box<dyn crate::robot::driver::ExternalArm>, bool);
+
+/// The arm an `--arm` argument names, if it is not the simulated one.
+fn external_arm(spec: &str, config: &TwinConfig) -> Result<Option<External>, CliError> {
+    use crate::robot::driver::Fault;
+    use crate::robot::ideal_arm::IdealArm;
+    if spec == "sim" {
+        return Ok(None);
+    }
+    if spec == "ideal" || spec.starts_with("ideal:") {
+        let mut arm = IdealArm::new(config.skills.home);
+        if let Some(option) = spec.strip_prefix("ideal:") {
+            let at = option
+                .strip_prefix("fail-at=")
+                .and_then(|t| t.parse::<f64>().ok())
+                .filter(|t| t.is_finite() && *t >= 0.0)
+                .ok_or_else(|| {
+                    CliError::bad_input(format!(
+                        "--arm {spec}: expected ideal or ideal:fail-at=SECONDS"
+                    ))
+                })?;
+            arm = arm.fail_at(
+                at,
+                Fault::CommunicationLost(format!("the stand-in arm's link was cut at {at} s")),
+            );
+        }
+        return Ok(Some((Box::new(arm), false)));
+    }
+    if let Some(address) = spec.strip_prefix("franka:") {
+        return franka_arm(address).map(|a| Some((a, true)));
+    }
+    Err(CliError::bad_input(format!(
+        "--arm `{spec}`: expected sim, franka:IP or ideal[:fail-at=SECONDS]"
+    )))
+}
+
+#[cfg(feature = "franka")]
+fn franka_arm(address: &str) -> Result<Box<dyn crate::robot::driver::ExternalArm>, CliError> {
+    if address.is_empty() {
+        return Err(CliError::bad_input(
+            "--arm franka:IP needs the robot's address",
+        ));
+    }
+    let arm = crate::robot::franka::FrankaArm::connect(address).map_err(|e| CliError {
+        code: 1,
+        message: format!("the Panda at {address}: {e}"),
+    })?;
+    Ok(Box::new(arm))
+}
+
+#[cfg(not(feature = "franka"))]
+fn franka_arm(address: &str) -> Result<Box<dyn crate::robot::driver::ExternalArm>, CliError> {
+    Err(CliError::bad_input(format!(
+        "--arm franka:{address}: this tandem was built without the real arm's driver; build \
+         it with `cargo run --release --features franka -- run --arm franka:{address}`"
+    )))
 }
 
 /// Starts the console on `addr` and says where it is.
@@ -272,18 +340,17 @@ fn finish(name: &str, report: &TwinReport, json: bool, kind: &str) -> Result<(),
     } else {
         print!("{}", describe(name, report, kind));
     }
-    if report.timed_out || report.tasks_done < report.tasks_total {
+    if report.timed_out || report.tasks_done < report.tasks_total || report.stopped.is_some() {
+        let why = match (&report.stopped, report.timed_out) {
+            (Some(why), _) => format!(" ({why})"),
+            (None, true) => " (time limit)".to_string(),
+            (None, false) => String::new(),
+        };
         return Err(CliError {
             code: 1,
             message: format!(
-                "the episode ended with {} of {} tasks done{}",
-                report.tasks_done,
-                report.tasks_total,
-                if report.timed_out {
-                    " (time limit)"
-                } else {
-                    ""
-                }
+                "the episode ended with {} of {} tasks done{why}",
+                report.tasks_done, report.tasks_total
             ),
         });
     }
@@ -347,6 +414,14 @@ fn describe(name: &str, r: &TwinReport, kind: &str) -> String {
     }
     if !r.faults.is_empty() {
         out.push_str(&format!("faults              {}\n", r.faults.join("; ")));
+    }
+    if let Some(lag) = r.monitor_lag_rad {
+        out.push_str(&format!(
+            "monitor             the twin mirrored the arm within {lag:.4} rad\n"
+        ));
+    }
+    if let Some(why) = &r.stopped {
+        out.push_str(&format!("stopped             {why}\n"));
     }
     out
 }

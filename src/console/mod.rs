@@ -73,8 +73,8 @@ impl ConsoleFeed {
         self.last = Some(snapshot);
     }
 
-    /// Tells the page the episode stopped and why (a fault, a lost connection).
-    pub fn stopped(&mut self, why: &str) {
+    /// Tells the page the episode could not go on, and why.
+    pub fn failed(&mut self, why: &str) {
         if let Some(mut s) = self.last.clone() {
             s.state = "stopped";
             s.message = Some(why.to_string());
@@ -114,6 +114,13 @@ impl Telemetry for ConsoleFeed {
         snapshot.change = change;
         snapshot.changed_ms = changed_ms;
         self.send(snapshot);
+    }
+
+    fn stopped(&mut self, time: f64, why: &str) {
+        if let Some(s) = self.last.as_mut() {
+            s.time = time;
+        }
+        self.failed(why);
     }
 
     fn finish(&mut self, time: f64) {

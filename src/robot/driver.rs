@@ -307,6 +307,14 @@ pub trait Arm: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMo
 
 impl<T: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor> Arm for T {}
 
+/// An arm outside the twin (the real Panda, or a stand-in for it), which the twin's cell
+/// mirrors as a monitor.
+pub trait ExternalArm: Arm {
+    /// Called once per control cycle at `now` (seconds since the episode started), before the
+    /// state is read. A driver whose state arrives on its own thread does nothing here.
+    fn poll(&mut self, _now: f64) {}
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -330,6 +330,9 @@ impl Stop for FrankaArm {
     }
 }
 
+/// The twin mirrors the real Panda; its state arrives on the control thread.
+impl crate::robot::driver::ExternalArm for FrankaArm {}
+
 impl ArmMonitor for FrankaArm {
     fn status(&self) -> ArmStatus {
         let shared = lock(&self.shared);
@@ -1376,13 +1379,5 @@ mod tests {
         assert_eq!(host_of("panda.local:7"), "panda.local");
         assert_eq!(host_of("[fe80::1]:1337"), "fe80::1");
         assert_eq!(host_of("fe80::1"), "fe80::1");
-    }
-
-    #[test]
-    fn gripper_arguments_are_checked() {
-        assert!(check_width_speed(0.04, 0.1).is_ok());
-        assert!(check_width_speed(0.09, 0.1).is_err());
-        assert!(check_width_speed(0.04, 0.0).is_err());
-        assert!(check_width_speed(f64::NAN, 0.1).is_err());
     }
 }

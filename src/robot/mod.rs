@@ -6,6 +6,7 @@
 pub mod driver;
 #[cfg(feature = "franka")]
 pub mod franka;
+pub mod ideal_arm;
 pub mod kinematics;
 pub mod motion;
 pub mod panda;

@@ -160,6 +160,15 @@ impl SimArm {
         self.limit_use
     }
 
+    /// Servos to `(q, dq)` from the next cycle on, dropping any trajectory: the twin's arm
+    /// mirroring a measured one. A fault stays (the twin could not follow).
+    pub fn track(&mut self, q: [f64; DOF], dq: [f64; DOF]) {
+        if self.fault.is_none() {
+            self.trajectory = None;
+            self.target = (q, dq);
+        }
+    }
+
     /// The servo target of the current cycle (position and velocity).
     pub fn target(&self) -> &([f64; DOF], [f64; DOF]) {
         &self.target

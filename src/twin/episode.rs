@@ -21,10 +21,11 @@ use crate::executive::{Cobos, CobosConfig, Command, Event, ExecError, Executive,
 use crate::human::HandSource;
 use crate::human::buttons::{Press, Refusal, WorkerButtons};
 use crate::human::synthetic::{RobotSeen, SyntheticWorker, WorkerConfig};
-use crate::robot::driver::Stop as _;
+use crate::robot::driver::{DriverError, ExternalArm};
 use crate::robot::kinematics::RobotModel;
 use crate::robot::sim_arm::{LimitUse, SimArm};
 use crate::task::{AgentIdx, TaskSet};
+use crate::twin::arm::{CellArm, Mirrored};
 use crate::twin::safety::{self, SafetyParams};
 use crate::world::Zone;
 use crate::world::{
@@ -147,6 +148,11 @@ pub struct TwinReport {
     pub worker_reaches: u32,
     /// Ticks the simulated worker held its hand still because the robot was close.
     pub worker_held_ticks: u64,
+    /// Why the episode stopped before its end (an arm fault, a lost connection).
+    pub stopped: Option<String>,
+    /// With an external arm: the largest gap between the twin's joints and the measured ones
+    /// (rad).
+    pub monitor_lag_rad: Option<f64>,
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.
@@ -205,6 +211,46 @@ pub fn run_episode_with(
     config: &TwinConfig,
     human: Human<'_>,
     telemetry: &mut dyn Telemetry,
+) -> Result<TwinReport, TwinError> {
+    run_episode_on(set, config, human, ArmChoice::Sim, telemetry)
+}
+
+/// Which arm an episode drives.
+pub enum ArmChoice<'a> {
+    /// The simulated Panda: the twin.
+    Sim,
+    /// An arm outside the twin (the real Panda, or a stand-in), which the twin mirrors as the
+    /// monitor. The caller paces the episode (a real arm runs in real time).
+    External(&'a mut dyn ExternalArm),
+}
+
+/// One episode on `arm`: the same executive, tree and skills whichever arm it is.
+pub fn run_episode_on(
+    set: &TaskSet,
+    config: &TwinConfig,
+    human: Human<'_>,
+    arm: ArmChoice<'_>,
+    telemetry: &mut dyn Telemetry,
+) -> Result<TwinReport, TwinError> {
+    match arm {
+        ArmChoice::Sim => episode(set, config, human, telemetry, |cell, home| {
+            SimArm::new(cell, home)
+        }),
+        ArmChoice::External(real) => episode(set, config, human, telemetry, |cell, _| {
+            // The twin starts where the real arm is.
+            let q = real.joint_state().q;
+            let twin = SimArm::new(cell, q)?;
+            Ok(Mirrored::new(real, twin))
+        }),
+    }
+}
+
+fn episode<A: CellArm>(
+    set: &TaskSet,
+    config: &TwinConfig,
+    human: Human<'_>,
+    telemetry: &mut dyn Telemetry,
+    make_arm: impl FnOnce(&mut Cell, [f64; crate::robot::panda::DOF]) -> Result<A, DriverError>,
 ) -> Result<TwinReport, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
     if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
@@ -267,7 +313,7 @@ pub fn run_episode_with(
     };
     // The worker's completions the cell has seen, awaiting the person's "done".
     let mut awaiting_done: Vec<usize> = Vec::new();
-    let arm = SimArm::new(&mut cell, config.skills.home)?;
+    let arm = make_arm(&mut cell, config.skills.home)?;
     let mut skills = RobotSkills::new(
         arm,
         set.blocks.clone(),
@@ -493,10 +539,22 @@ pub fn run_episode_with(
         }
         skills.advance_clock(config.dt);
         tree.tick(&mut skills, &mut bb, config.dt);
-        skills.arm.servo(&mut cell);
+        skills.arm.drive(&mut cell, now);
         cell.step();
-        skills.arm.sense(&cell);
+        skills.arm.sense_cell(&cell);
         steps += 1;
+        // A fault, a lost connection, or a twin that lost the arm: stop, and say why.
+        let fault = match crate::robot::driver::ArmMonitor::status(&skills.arm) {
+            crate::robot::driver::ArmStatus::Faulted(f) => Some(f.to_string()),
+            _ => skills.arm.monitor_fault(),
+        };
+        if let Some(why) = fault {
+            skills.arm.stop();
+            let why = format!("at {now:.3} s the arm stopped: {why}");
+            telemetry.stopped(now, &why);
+            report.stopped = Some(why);
+            break;
+        }
         telemetry.tick(&TickView {
             time: steps as f64 * config.dt,
             step: steps,
@@ -541,11 +599,14 @@ pub fn run_episode_with(
     report.joint_velocity_use = dq;
     report.joint_torque_use = tau;
     report.max_joint_limit_use = q.max(dq).max(tau);
-    report.servo_saturated_cycles = skills.arm.saturated_cycles;
+    report.servo_saturated_cycles = skills.arm.saturated_cycles();
+    report.monitor_lag_rad = skills.arm.monitor_lag();
     if let crate::robot::driver::ArmStatus::Faulted(f) =
         crate::robot::driver::ArmMonitor::status(&skills.arm)
     {
         report.faults.push(f.to_string());
+    } else if let Some(f) = skills.arm.monitor_fault() {
+        report.faults.push(f);
     }
     if let Some(source) = hand {
         report.hand_notes = source.take_notes();

@@ -53,6 +53,8 @@ pub trait Telemetry {
     fn tick(&mut self, view: &TickView<'_>);
     /// After every executive update that took events or gave commands, and periodically.
     fn executive(&mut self, view: &ExecutiveView<'_>);
+    /// The episode stops early, and why (an arm fault, a lost connection).
+    fn stopped(&mut self, _time: f64, _why: &str) {}
     /// Once, after the last step.
     fn finish(&mut self, _time: f64) {}
 }
@@ -78,6 +80,9 @@ impl Telemetry for Tee<'_> {
     }
     fn executive(&mut self, view: &ExecutiveView<'_>) {
         self.0.iter_mut().for_each(|t| t.executive(view));
+    }
+    fn stopped(&mut self, time: f64, why: &str) {
+        self.0.iter_mut().for_each(|t| t.stopped(time, why));
     }
     fn finish(&mut self, time: f64) {
         self.0.iter_mut().for_each(|t| t.finish(time));
