@@ -93,3 +93,68 @@ fn a_lost_connection_stops_the_arm_and_the_episode_says_why() {
     let refused = arm.follow(tandem::robot::driver::JointTrajectory::hold(q, 0.001));
     assert!(refused.is_err());
 }
+
+/// A tracked hand: at rest, then over brick b02's goal from 2.5 s to 5 s, then back.
+struct ScriptedHand;
+
+impl tandem::human::HandSource for ScriptedHand {
+    fn sample(&mut self, t: f64) -> tandem::human::HandState {
+        let rest = [0.95, -0.85, 0.25];
+        let over = [0.50, -0.02, 0.08];
+        let lerp = |a: [f64; 3], b: [f64; 3], s: f64| {
+            let s = s.clamp(0.0, 1.0);
+            [0, 1, 2].map(|i| a[i] + s * (b[i] - a[i]))
+        };
+        let p = if t < 5.0 {
+            lerp(rest, over, t - 1.5)
+        } else {
+            lerp(over, rest, t - 5.0)
+        };
+        tandem::human::HandState::Known(tandem::world::convert::Pose::translation(p[0], p[1], p[2]))
+    }
+}
+
+fn one_human_task() -> TaskSet {
+    let mut set = wall();
+    set.tasks.retain(|t| t.id == "t02");
+    set
+}
+
+#[test]
+fn a_real_worker_s_phases_come_from_the_tracked_hand_and_done_from_the_button() {
+    use tandem::human::buttons::{Press, ScriptedButtons};
+    let set = one_human_task();
+    let mut hand = ScriptedHand;
+    let mut buttons = ScriptedButtons::new(vec![(7.0, Press::Done { task: 0 })]);
+    let report = tandem::twin::run_episode(
+        &set,
+        &TwinConfig::default(),
+        Human::Live(&mut hand, &mut buttons),
+    )
+    .expect("the episode runs");
+    let line = |what: &str| {
+        report
+            .log
+            .iter()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no `{what}` in {:#?}", report.log))
+            .clone()
+    };
+    let time = |l: String| -> f64 {
+        l.split_whitespace()
+            .next()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or_else(|| panic!("no time in `{l}`"))
+    };
+    assert!(time(line("human starts preparation of t02")) < 0.1);
+    // The palm crosses into the area (x 0.60) about 1.9 s into the reach.
+    let execution = time(line("human starts execution of t02"));
+    assert!((2.0..3.0).contains(&execution), "{execution}");
+    let completion = time(line("human starts completion of t02"));
+    assert!((5.0..6.0).contains(&completion), "{completion}");
+    assert!((time(line("human completes t02")) - 7.0).abs() < 0.01);
+    assert_eq!(report.tasks_done, 1);
+    // The twin put the worker's brick on its goal.
+    assert_eq!(report.blocks_at_goal, 1, "{report:#?}");
+    assert_eq!(report.tasks_by_agent.get("human"), Some(&1));
+}

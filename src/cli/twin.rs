@@ -67,16 +67,28 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         ..TwinConfig::default()
     };
     let human = args.human.as_deref().unwrap_or("synthetic");
-    if !args.robot_only && human != "synthetic" && human != "console" {
+    let live_human = human == "live" || human.starts_with("live:");
+    let collaborative_worker = human == "synthetic" || human == "console" || live_human;
+    if !(args.robot_only || collaborative_worker) {
         return Err(CliError::bad_input(
             "a collaborative episode has the simulated worker (--human synthetic, or console \
-             to play it); a recorded or live hand does no tasks, so use it with --robot-only",
+             to play it) or a real one (--human live[:ADDR]); a recorded hand does no tasks, so \
+             use it with --robot-only",
         ));
     }
     if human == "console" && (args.robot_only || args.console.is_none()) {
         return Err(CliError::bad_input(
             "--human console plays the worker from the console's buttons: it needs --console \
              and a collaborative episode (no --robot-only)",
+        ));
+    }
+    // A real worker in a collaborative episode answers and says "done" on the console.
+    let real_worker = live_human && !args.robot_only;
+    if real_worker && args.console.is_none() {
+        return Err(CliError::bad_input(
+            "--human live in a collaborative episode is a real worker, whose answers and \
+             \"done\" come from the console: add --console (or use --robot-only for a hand \
+             that does no tasks)",
         ));
     }
     if let Some(speed) = args.speed
@@ -95,7 +107,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     config.pace = args.speed.or(args.console.as_ref().map(|_| 1.0));
     let (console, buttons) = match &args.console {
         Some(addr) => {
-            let (console, buttons) = start_console(args, addr, &set, human == "console")?;
+            let plays = human == "console" || real_worker;
+            let (console, buttons) = start_console(args, addr, &set, plays)?;
             (Some(console), buttons)
         }
         None => (None, None),
@@ -165,9 +178,16 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             reaches_per_minute: rate,
             ..WorkerConfig::default()
         };
-        let human = match buttons.as_mut() {
-            Some(b) => twin::Human::Played(worker, b),
-            None => twin::Human::Worker(worker),
+        let mut tracked = None;
+        if real_worker {
+            // Live poses arrive in wall time, so the episode must not run ahead of them.
+            tracked = Some(hand_source(human, &args.cell)?.0);
+            config.pace = Some(1.0);
+        }
+        let human = match (tracked.as_mut(), buttons.as_mut()) {
+            (Some(hand), Some(b)) => twin::Human::Live(hand.as_mut(), b),
+            (None, Some(b)) => twin::Human::Played(worker, b),
+            _ => twin::Human::Worker(worker),
         };
         let report = twin::run_episode_on(&set, &config, human, arm, telemetry);
         (report, "collaborative episode")

@@ -194,6 +194,9 @@ pub enum Human<'a> {
     /// The simulated worker's hand, played by a person through `buttons`: the person accepts
     /// or rejects each offer, and confirms each task done once the hand has placed its brick.
     Played(WorkerConfig, &'a mut dyn WorkerButtons),
+    /// A real worker: the hand from the tracker, answers and "done" from `buttons` (see
+    /// [`super::live_worker`]).
+    Live(&'a mut dyn HandSource, &'a mut dyn WorkerButtons),
 }
 
 /// One episode in the physics cell.
@@ -256,16 +259,18 @@ fn episode<A: CellArm>(
     if let Some(t) = set.tasks.iter().find(|t| t.block.is_none()) {
         return Err(TwinError::NoBlock { task: t.id.clone() });
     }
+    let live_human = matches!(human, Human::Live(..));
     let (mut hand, worker_config, mut buttons) = match human {
         Human::Absent => (None, None, None),
         Human::Hand(h) => (Some(h), None, None),
         Human::Worker(w) => (None, Some(w), None),
         Human::Played(w, b) => (None, Some(w), Some(b)),
+        Human::Live(h, b) => (Some(h), None, Some(b)),
     };
     let mut set = set.clone();
-    let human_agent = match &worker_config {
-        Some(_) => Some(set.agent_index("human").ok_or(TwinError::NoHuman)?),
-        None => {
+    let human_agent = match worker_config.is_some() || live_human {
+        true => Some(set.agent_index("human").ok_or(TwinError::NoHuman)?),
+        false => {
             if let Some(t) = set.tasks.iter().find(|t| t.option_for(robot).is_none()) {
                 return Err(TwinError::NotRobotOnly(t.id.clone()));
             }
@@ -311,6 +316,9 @@ fn episode<A: CellArm>(
         }),
         _ => None,
     };
+    let mut live = human_agent
+        .filter(|_| live_human)
+        .map(super::live_worker::LiveWorker::new);
     // The worker's completions the cell has seen, awaiting the person's "done".
     let mut awaiting_done: Vec<usize> = Vec::new();
     let arm = make_arm(&mut cell, config.skills.home)?;
@@ -378,6 +386,9 @@ fn episode<A: CellArm>(
                 // the approach after letting go.
                 !w.progress()
                     .is_some_and(|p| p.waited && (!p.released || approach.contains(palm)))
+            }) && live.as_ref().is_none_or(|l| {
+                // A real worker has the area while their hand is over the plate.
+                !l.palm.is_some_and(|p| approach.contains(p))
             }) && bb
                 .current()
                 .is_none_or(|d| predecessors_placed(&set, executive.job(), d.task)),
@@ -435,6 +446,23 @@ fn episode<A: CellArm>(
                 }
             }
         }
+        if let Some(l) = live.as_mut() {
+            if let Some(b) = buttons.as_deref_mut() {
+                while let Some(pressed) = b.next_press(now) {
+                    let verdict = l.press(
+                        pressed.press,
+                        now,
+                        &set,
+                        executive.job(),
+                        &mut cell,
+                        &mut observer,
+                        &mut pending,
+                    );
+                    pressed.answer(verdict);
+                }
+            }
+            pending.extend(l.observe(now, &cell, &mut observer, &area));
+        }
         if !pending.is_empty() || now >= next_update {
             let events = std::mem::take(&mut pending);
             let logged_before = executive.log().len();
@@ -450,6 +478,7 @@ fn episode<A: CellArm>(
                     &mut bb,
                     &mut observer,
                     worker.as_mut(),
+                    live.as_mut(),
                     &mut pending,
                     now,
                 );
@@ -516,6 +545,9 @@ fn episode<A: CellArm>(
                 cell.place_hand(p);
             } else {
                 report.hand_unknown_ticks += 1;
+            }
+            if let Some(l) = live.as_mut() {
+                l.palm = state.pose().map(|p| p.translation.vector.into());
             }
             let closest = cell.hand_separation();
             separation = closest.as_ref().map(|s| s.distance);
@@ -705,6 +737,7 @@ fn dispatch(
     bb: &mut Blackboard,
     observer: &mut Observer,
     worker: Option<&mut SyntheticWorker>,
+    live: Option<&mut super::live_worker::LiveWorker>,
     pending: &mut Vec<Timed>,
     now: f64,
 ) {
@@ -731,6 +764,17 @@ fn dispatch(
             observer.reset(task);
         }
         _ => {}
+    }
+    if let Some(l) = live.filter(|l| l.agent() == command.agent()) {
+        match *command {
+            Command::Assign { task, .. } => l.assign(task),
+            Command::Offer { task, .. } => l.offer(task),
+            Command::Withdraw { task, .. } => {
+                l.withdraw(task);
+                observer.reset(task);
+            }
+        }
+        return;
     }
     let Some(w) = worker.filter(|w| w.agent() == command.agent()) else {
         return;

@@ -4,6 +4,7 @@
 
 pub mod arm;
 pub mod episode;
+pub mod live_worker;
 pub mod observer;
 pub mod safety;
 pub mod skills;

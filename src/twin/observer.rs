@@ -134,6 +134,14 @@ impl Observer {
         out
     }
 
+    /// Takes `task` as done by `agent` (the worker said so): no phase of it is reported after.
+    pub fn mark_done(&mut self, task: TaskIdx, agent: AgentIdx) {
+        if task < self.seen.len() {
+            self.seen[task] = Seen::Done;
+            self.agent[task] = Some(agent);
+        }
+    }
+
     pub fn done(&self, task: TaskIdx) -> bool {
         self.seen.get(task) == Some(&Seen::Done)
     }

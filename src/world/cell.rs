@@ -398,6 +398,26 @@ impl Cell {
         Some((bottom, at_rest))
     }
 
+    /// Puts `block` on its goal, at rest: the live cell's twin, told by the worker that the
+    /// real brick is in place (no tracker sees the bricks).
+    pub fn put_block_at_goal(&mut self, block: usize) {
+        let Some(b) = self.blocks.get(block) else {
+            return;
+        };
+        let [x, y, z, yaw] = b.spec.goal;
+        let pose = convert::pose_to_physics(&convert::pose_from_xyz_yaw([
+            x,
+            y,
+            z + b.spec.size[2] / 2.0,
+            yaw,
+        ]));
+        if let Some(rb) = self.physics.bodies.get_mut(b.body) {
+            rb.set_position(pose, true);
+            rb.set_linvel(Default::default(), true);
+            rb.set_angvel(Default::default(), true);
+        }
+    }
+
     /// Whether the block lies on neither the table nor anything resting on it: below the
     /// table top, or outside the table's extent.
     pub fn block_off_table(&self, block: usize) -> bool {
