@@ -134,6 +134,20 @@ fn journal_lines(path: &Path) -> Vec<Value> {
         .collect()
 }
 
+/// The state once the episode has published one (503 before).
+fn first_state(url: &str) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let (status, state) = http("GET", url, None, &[]);
+        if status == 200 {
+            return state;
+        }
+        assert_eq!(status, 503, "{state}");
+        assert!(Instant::now() < deadline, "no state");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// Bad presses get a 4xx and a reason; a console beyond loopback needs a token; with one,
 /// every route needs it.
 #[test]
@@ -154,18 +168,12 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         journal.to_str().expect("utf-8 path"),
     ]);
     let url = episode.url.clone();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let state = loop {
-        // 503 until the episode's first update.
-        let (status, state) = http("GET", &format!("{url}state"), None, &[]);
-        if status == 200 {
-            break state;
-        }
-        assert_eq!(status, 503, "{state}");
-        assert!(Instant::now() < deadline, "no state");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let state = first_state(&format!("{url}state"));
     assert_eq!(state["job"], "wall");
+    assert_eq!(
+        state["buttons"], true,
+        "a played worker's buttons are taken"
+    );
     let (status, page) = http("GET", &url, None, &[]);
     assert_eq!(status, 200);
     assert!(page.as_str().is_some_and(|p| p.contains("id=\"gantt\"")));
@@ -240,9 +248,11 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         http("GET", &format!("{base}state?token=wrong-token"), None, &[]).0,
         403
     );
+    let (status, state) = http("GET", &format!("{base}state?token={token}"), None, &[]);
+    assert_eq!(status, 200);
     assert_eq!(
-        http("GET", &format!("{base}state?token={token}"), None, &[]).0,
-        200
+        state["buttons"], false,
+        "a simulated worker's page only watches"
     );
     let bearer = format!("Bearer {token}");
     assert_eq!(

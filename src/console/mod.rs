@@ -35,6 +35,7 @@ const TIME_ONLY_EVERY: Duration = Duration::from_millis(200);
 pub struct ConsoleFeed {
     publisher: server::Publisher,
     worker: Option<usize>,
+    buttons: bool,
     log: Vec<(f64, String)>,
     last: Option<Snapshot>,
     last_plan: Option<Schedule>,
@@ -53,6 +54,7 @@ impl ConsoleFeed {
         ConsoleFeed {
             publisher: console.publisher(),
             worker: set.agent_index("human"),
+            buttons: console.takes_presses(),
             log: Vec::new(),
             last: None,
             last_plan: None,
@@ -97,6 +99,7 @@ impl Telemetry for ConsoleFeed {
             self.last_plan = view.plan.cloned();
         }
         let mut snapshot = Snapshot::of(view, self.worker, &mut self.log);
+        snapshot.buttons = self.buttons;
         let change = self.last.is_none()
             || plan_changed
             || !view.new_entries.is_empty()

@@ -148,6 +148,11 @@ impl Console {
         Ok((console, buttons.then_some(ChannelButtons(receiver))))
     }
 
+    /// Whether the page's buttons are taken (a person plays the worker).
+    pub fn takes_presses(&self) -> bool {
+        self.shared.presses.lock().is_ok_and(|p| p.is_some())
+    }
+
     /// The address it listens on (the real port when 0 was asked for).
     pub fn addr(&self) -> SocketAddr {
         self.addr

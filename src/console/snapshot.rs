@@ -35,6 +35,9 @@ pub struct Snapshot {
     pub agents: Vec<String>,
     /// The agent the console's buttons speak for.
     pub worker: Option<String>,
+    /// Whether the buttons are taken: a person plays the worker (otherwise the page watches a
+    /// simulated one).
+    pub buttons: bool,
     pub tasks: Vec<TaskView>,
     /// What each agent is doing, in words (`null` when idle).
     pub current: Vec<Option<Current>>,
@@ -227,6 +230,7 @@ impl Snapshot {
             makespan_s: view.job.makespan(),
             agents: set.agents.clone(),
             worker: worker.map(name),
+            buttons: false,
             tasks,
             current,
             offers,
