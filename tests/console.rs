@@ -248,8 +248,7 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         http("GET", &format!("{base}state?token=wrong-token"), None, &[]).0,
         403
     );
-    let (status, state) = http("GET", &format!("{base}state?token={token}"), None, &[]);
-    assert_eq!(status, 200);
+    let state = first_state(&format!("{base}state?token={token}"));
     assert_eq!(
         state["buttons"], false,
         "a simulated worker's page only watches"
