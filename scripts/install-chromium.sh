@@ -8,9 +8,10 @@ else
     as_root=()
     [ "$(id -u)" -eq 0 ] || as_root=(sudo)
     export DEBIAN_FRONTEND=noninteractive
-    # The package lists may be missing or stale on a fresh machine.
-    "${as_root[@]}" apt-get install -y --no-install-recommends chromium chromium-driver \
-        || { "${as_root[@]}" apt-get update -q && "${as_root[@]}" apt-get install -y --no-install-recommends chromium chromium-driver; }
+    # With the recommended packages (fonts among them), as the machine's own probe installed
+    # it. The package lists may be missing or stale on a fresh machine.
+    "${as_root[@]}" apt-get install -y chromium chromium-driver \
+        || { "${as_root[@]}" apt-get update -q && "${as_root[@]}" apt-get install -y chromium chromium-driver; }
 fi
 /usr/bin/chromium --version
 /usr/bin/chromedriver --version
