@@ -194,6 +194,18 @@ pub enum ArmStatus {
     Faulted(Fault),
 }
 
+impl ArmStatus {
+    /// The status of an arm with this fault, if any, and this motion.
+    pub fn of(fault: Option<&Fault>, motion: &MotionStatus) -> ArmStatus {
+        match (fault, motion) {
+            (Some(f), _) => ArmStatus::Faulted(f.clone()),
+            (None, MotionStatus::Moving { .. }) => ArmStatus::Moving,
+            (None, MotionStatus::Stopped) => ArmStatus::Stopped,
+            _ => ArmStatus::Ready,
+        }
+    }
+}
+
 /// The joints by name, and their measured state.
 pub trait JointStateSensor {
     fn joint_names(&self) -> &[String];

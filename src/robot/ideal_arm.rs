@@ -129,12 +129,7 @@ impl Stop for IdealArm {
 
 impl ArmMonitor for IdealArm {
     fn status(&self) -> ArmStatus {
-        match (&self.fault, &self.motion) {
-            (Some(f), _) => ArmStatus::Faulted(f.clone()),
-            (None, MotionStatus::Moving { .. }) => ArmStatus::Moving,
-            (None, MotionStatus::Stopped) => ArmStatus::Stopped,
-            _ => ArmStatus::Ready,
-        }
+        ArmStatus::of(self.fault.as_ref(), &self.motion)
     }
 }
 

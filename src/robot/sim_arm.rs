@@ -495,11 +495,6 @@ impl Stop for SimArm {
 
 impl ArmMonitor for SimArm {
     fn status(&self) -> ArmStatus {
-        match (&self.fault, &self.motion) {
-            (Some(f), _) => ArmStatus::Faulted(f.clone()),
-            (None, MotionStatus::Moving { .. }) => ArmStatus::Moving,
-            (None, MotionStatus::Stopped) => ArmStatus::Stopped,
-            _ => ArmStatus::Ready,
-        }
+        ArmStatus::of(self.fault.as_ref(), &self.motion)
     }
 }
