@@ -1,7 +1,10 @@
 //! Tandem: human–robot collaborative assembly.
 //!
-//! Data flows one way: task file ([`task`]) → model and schedule ([`scheduler`]) → (later) the
-//! executive, the behavior tree, the driver and the world.
+//! Data flows one way: task file ([`task`]) → model and schedule ([`scheduler`]) → the online
+//! [`executive`] → the behavior tree ([`bt`]) → the arm's driver ([`robot`]) → the cell
+//! ([`world`], run by [`twin`]) → events back into the executive. [`sim`] is the paper's
+//! abstract world for the [`study`]; [`viz`] (rerun) and [`console`] (the worker's page) watch
+//! an episode; [`human`] is the worker's hand and buttons.
 //!
 //! ```
 //! use tandem::scheduler::{AutoSolver, PlanParams, Problem, SolveSettings, Solver, Status, validate};
