@@ -31,19 +31,24 @@ impl Telemetry for Stops {
     }
 }
 
-#[test]
-fn the_twin_mirrors_an_external_arm_that_builds_the_wall_with_the_worker() {
-    let config = TwinConfig::default();
-    let mut arm = IdealArm::new(config.skills.home);
+/// The wall with the simulated worker, on `arm`; what the episode reported and told of stops.
+fn wall_on(arm: &mut IdealArm) -> (tandem::twin::TwinReport, Stops) {
     let mut stops = Stops::default();
     let report = run_episode_on(
         &wall(),
-        &config,
+        &TwinConfig::default(),
         Human::Worker(WorkerConfig::default()),
-        ArmChoice::External(&mut arm),
+        ArmChoice::External(arm),
         &mut stops,
     )
     .expect("the episode runs");
+    (report, stops)
+}
+
+#[test]
+fn the_twin_mirrors_an_external_arm_that_builds_the_wall_with_the_worker() {
+    let mut arm = IdealArm::new(TwinConfig::default().skills.home);
+    let (report, stops) = wall_on(&mut arm);
     assert_eq!(report.tasks_done, report.tasks_total, "{report:#?}");
     // The bricks are placed in the twin by the mirrored robot.
     assert_eq!(report.blocks_at_goal, report.tasks_total, "{report:#?}");
@@ -61,18 +66,9 @@ fn the_twin_mirrors_an_external_arm_that_builds_the_wall_with_the_worker() {
 
 #[test]
 fn a_lost_connection_stops_the_arm_and_the_episode_says_why() {
-    let config = TwinConfig::default();
-    let mut arm = IdealArm::new(config.skills.home)
+    let mut arm = IdealArm::new(TwinConfig::default().skills.home)
         .fail_at(12.0, Fault::CommunicationLost("cable pulled".into()));
-    let mut stops = Stops::default();
-    let report = run_episode_on(
-        &wall(),
-        &config,
-        Human::Worker(WorkerConfig::default()),
-        ArmChoice::External(&mut arm),
-        &mut stops,
-    )
-    .expect("the episode runs");
+    let (report, stops) = wall_on(&mut arm);
     let why = report.stopped.clone().expect("the episode stopped");
     assert!(why.contains("communication lost: cable pulled"), "{why}");
     assert!(report.tasks_done < report.tasks_total);

@@ -39,6 +39,7 @@ pub struct ConsoleFeed {
     log: Vec<(f64, String)>,
     last: Option<Snapshot>,
     last_plan: Option<Schedule>,
+    last_awaiting: Vec<usize>,
     last_sent: Option<Instant>,
 }
 
@@ -58,6 +59,7 @@ impl ConsoleFeed {
             log: Vec::new(),
             last: None,
             last_plan: None,
+            last_awaiting: Vec::new(),
             last_sent: None,
         }
     }
@@ -98,15 +100,14 @@ impl Telemetry for ConsoleFeed {
         if plan_changed {
             self.last_plan = view.plan.cloned();
         }
-        let mut snapshot = Snapshot::of(view, self.worker, &mut self.log);
-        snapshot.buttons = self.buttons;
-        let change = self.last.is_none()
-            || plan_changed
-            || !view.new_entries.is_empty()
-            || self
-                .last
-                .as_ref()
-                .is_some_and(|l| l.awaiting_done != snapshot.awaiting_done);
+        let awaiting_changed = view.awaiting_done != self.last_awaiting.as_slice();
+        if awaiting_changed {
+            self.last_awaiting = view.awaiting_done.to_vec();
+        }
+        let change =
+            self.last.is_none() || plan_changed || awaiting_changed || !view.new_entries.is_empty();
+        // Decided before the snapshot is built: the twin calls this ten times a simulated
+        // second, many times a wall second when it runs fast.
         if !change
             && self
                 .last_sent
@@ -114,6 +115,8 @@ impl Telemetry for ConsoleFeed {
         {
             return;
         }
+        let mut snapshot = Snapshot::of(view, self.worker, &mut self.log);
+        snapshot.buttons = self.buttons;
         snapshot.change = change;
         snapshot.changed_ms = changed_ms;
         self.send(snapshot);
