@@ -7,7 +7,7 @@ use std::path::Path;
 use tandem::human::synthetic::WorkerConfig;
 use tandem::twin::{TwinConfig, TwinReport};
 
-/// The bar: 100 randomised collaborative episodes (seeds 0-99; seed S's worker also
+/// 100 randomised collaborative episodes (seeds 0-99; seed S's worker also
 /// reaches into the shared storage unasked, at random times, 2 (S mod 5) times a minute).
 /// Every task is done, every brick ends within 5 mm and 5° of its goal (none off the table),
 /// and the hand never comes within 0.10 m of the robot. About 4 minutes in release on two
@@ -104,7 +104,7 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
         let sep = r.min_separation_m.expect("a hand in the cell");
         assert!(sep >= 0.10, "seed {seed}: the hand came within {sep:.3} m");
     }
-    // The replay bar: each journal, fed through a fresh executive, gives the same
+    // Replay: each journal, fed through a fresh executive, gives the same
     // command sequence.
     for seed in seeds.iter().copied().filter(|s| *s < REPLAYED) {
         let path = journal_path(seed);

@@ -472,7 +472,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The end-to-end bar: play the worker in headless Chromium, reject the first offer
+/// The end-to-end bar: play the worker in headless Chromium, reject the first offer
 /// and see it go to the robot, then accept and confirm until the wall stands.
 #[test]
 fn a_worker_plays_the_twin_from_the_console_in_chromium() {

@@ -92,8 +92,9 @@ fn move_joint(from: [f64; DOF], j: usize, delta: f64, seconds: f64) -> JointTraj
     for k in 0..=n {
         let s = k as f64 / n as f64;
         let (mut qk, mut dqk) = (from, [0.0; DOF]);
-        qk[j] += delta * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5));
-        dqk[j] = delta * (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / seconds;
+        let [blend, rate, _, _] = tandem::robot::motion::min_jerk(s);
+        qk[j] += delta * blend;
+        dqk[j] = delta * rate / seconds;
         q.push(qk);
         dq.push(dqk);
     }

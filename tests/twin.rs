@@ -21,7 +21,7 @@ fn episode(set: &TaskSet, seed: u64) -> TwinReport {
     .expect("episode runs")
 }
 
-/// What every robot-only episode must show (the bar).
+/// What every robot-only episode must show.
 fn assert_built(r: &TwinReport, seed: u64) {
     assert!(!r.timed_out, "seed {seed}: timed out: {r:#?}");
     assert_eq!(r.tasks_done, r.tasks_total, "seed {seed}: {r:#?}");
@@ -66,7 +66,7 @@ fn a_collaborative_file_is_refused_for_a_robot_only_run() {
     assert!(err.to_string().contains("t02"), "{err}");
 }
 
-/// The bar: the whole robot-only wall in 20 seeds (start poses jittered by up to 4 mm
+/// The whole robot-only wall in 20 seeds (start poses jittered by up to 4 mm
 /// and 4°), every block at rest within 5 mm and 5° of its goal, none off the table, and no
 /// joint past its position, velocity or torque limit. About 2 minutes in release, so it is
 /// ignored by `cargo test`; `.ci/run` runs it with
@@ -188,7 +188,7 @@ fn recording_of(
     tandem::human::recorded::Recording { samples }
 }
 
-/// The live-source bar, in an episode: a tracker streams good poses over loopback UDP
+/// The live source, in an episode: a tracker streams good poses over loopback UDP
 /// (the palm well away from the robot), then stops, then sends NaN, then good poses again. On
 /// every tick that the live source reports the hand unknown, the robot is evading in that same
 /// tick; once good poses are back it resumes and lays its brick.

@@ -15,7 +15,7 @@ use tandem::human::{HandSource, TrackingConfig};
 use tandem::twin::{Human, TwinConfig, run_episode_with};
 use tandem::viz::{Recorder, Sink};
 
-/// The entities the issue asks for, by path.
+/// The entities a recording must hold, by path.
 const EXPECTED: &[&str] = &[
     "cell/robot/panda_link0",
     "cell/robot/panda_link4",

@@ -7,7 +7,7 @@ use tandem::robot::driver::{
 };
 use tandem::robot::kinematics::{Arm, RobotModel};
 use tandem::robot::panda::{self, DOF};
-use tandem::robot::sim_arm::SimArm;
+use tandem::twin::sim_arm::SimArm;
 use tandem::world::{Cell, CellLayout, convert};
 
 fn wall() -> tandem::task::TaskSet {
@@ -83,8 +83,8 @@ fn servo_holds_ready_and_blocks_rest() {
     };
     for k in 0..n {
         let s = k as f64 / (n - 1) as f64;
-        let blend = 10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5);
-        let rate = (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / 1.0;
+        // A 1 s move: the profile's rate is per second already.
+        let [blend, rate, _, _] = tandem::robot::motion::min_jerk(s);
         let mut q = start;
         let mut dq = [0.0; DOF];
         q[0] += 0.5 * blend;

@@ -5,7 +5,7 @@
     python3 viewer-config/make_blueprint.py          # regenerates tandem.rbl
     rerun episode.rrd viewer-config/tandem.rbl       # opens an episode with it
 
-The entity paths are those of `tandem::viz` (see src/viz/mod.rs)."""
+The entity paths are those of `tandem::viz` (see crates/view/src/viz/mod.rs)."""
 
 import pathlib
 

@@ -11,6 +11,7 @@ use crate::sim::{self, Episode, Scenario, Seeds, WorldConfig, methods};
 use crate::task::{self, TaskSet};
 
 use super::CliError;
+use super::args::{SimulateArgs, world_config};
 
 pub struct Options<'a> {
     pub set: TaskSet,
@@ -22,6 +23,29 @@ pub struct Options<'a> {
     pub det_job: bool,
     pub world: WorldConfig,
     pub json: bool,
+}
+
+/// `tandem simulate`: the arguments turned into [`Options`], then [`run`].
+pub fn command(args: SimulateArgs) -> Result<(), CliError> {
+    let (set, tag) = task_set(&args.file, args.dist_seed)?;
+    let mut world = world_config(args.area, args.response);
+    // Agents named "human" go first, as in the paper's code.
+    world.priority = sim::methods::human_first(&set);
+    run(Options {
+        set,
+        tag,
+        origin: args.file,
+        method: &args.method,
+        seeds: Seeds {
+            dist: args.dist_seed,
+            schedule: args.schedule_seed.unwrap_or(args.seed),
+            sim: args.seed,
+            answer: args.answer_seed.unwrap_or(args.seed),
+        },
+        det_job: args.det_job,
+        world,
+        json: args.json,
+    })
 }
 
 /// The task set of a file, or of `case:N` drawn with `dist_seed`, and its stream tag.

@@ -10,6 +10,7 @@ use crate::study::run::{self, Grid, Shard, StudyConfig};
 use crate::study::summary;
 
 use super::CliError;
+use super::args::{BoundArg, StudyArgs, StudyCommand, world_config};
 
 /// The method every table compares against.
 pub const REFERENCE: &str = "cobos-paper";
@@ -25,6 +26,41 @@ fn study_error(e: csv::StudyError) -> CliError {
         code,
         message: e.to_string(),
     }
+}
+
+/// `tandem study` and `tandem study merge`: the arguments turned into [`Options`], then
+/// [`run`] (or [`merge`]).
+pub fn command(args: StudyArgs) -> Result<(), CliError> {
+    if let Some(StudyCommand::Merge { dirs, out, methods }) = args.merge {
+        return merge(&dirs, &out, &methods);
+    }
+    if let Some(n) = args.threads {
+        // Only fails if a pool already exists, which keeps its size: harmless.
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global();
+    }
+    let shard = Shard::parse(&args.shard).map_err(CliError::bad_input)?;
+    let grid = Grid {
+        cases: args.cases,
+        methods: args.methods,
+        dist_seeds: (0..args.dist_seeds).collect(),
+        schedule_seeds: (0..args.schedule_seeds).collect(),
+        sim_seeds: (0..args.sim_seeds).collect(),
+        det_jobs: vec![true, false],
+    };
+    run(Options {
+        grid,
+        out: args.out,
+        shard,
+        world: world_config(args.area, args.response),
+        budget: budget(args.budget_ms, args.node_limit)?,
+        bound: match args.bound {
+            BoundArg::Truth => crate::study::Bound::Truth,
+            BoundArg::MinPlan => crate::study::Bound::MinPlan,
+        },
+        progress: !args.quiet,
+    })
 }
 
 pub struct Options {
