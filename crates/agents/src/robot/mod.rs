@@ -1,10 +1,12 @@
-//! The robot: our Panda model ([`panda`]), its kinematics ([`kinematics`]) and motions
-//! ([`motion`]), how much of its limits a motion or the arm uses ([`limits`]), and the driver
-//! traits ([`driver`]) through which the behavior tree moves it.
+//! The robot: our Panda model ([`panda`]), the FR3's limits ([`fr3`]) and which of the two an
+//! arm is ([`ArmModel`]), the kinematics ([`kinematics`]) and motions ([`motion`]), how much of
+//! its limits a motion or the arm uses ([`limits`]), and the driver traits ([`driver`]) through
+//! which the behavior tree moves it.
 //! `tandem_twin::sim_arm::SimArm` implements them on the physics twin's multibody; with the cargo feature
 //! `franka`, `franka::FrankaArm` implements them on the real arm.
 
 pub mod driver;
+pub mod fr3;
 #[cfg(feature = "franka")]
 pub mod franka;
 pub mod ideal_arm;
@@ -12,3 +14,108 @@ pub mod kinematics;
 pub mod limits;
 pub mod motion;
 pub mod panda;
+
+use panda::{DOF, JointLimits};
+
+/// Which Franka arm: the two share their kinematic structure and differ in their limits and in
+/// the version of the Franka Control Interface (FCI) they speak. `FrankaArm` tells them apart
+/// by that version when it connects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ArmModel {
+    /// The Franka Emika Panda (FER), FCI version 5.
+    Panda,
+    /// The Franka Research 3, FCI version 10.
+    Fr3,
+}
+
+impl ArmModel {
+    pub const ALL: [ArmModel; 2] = [ArmModel::Panda, ArmModel::Fr3];
+
+    /// The arm's name, as messages give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmModel::Panda => "Panda",
+            ArmModel::Fr3 => "FR3",
+        }
+    }
+
+    /// The version of the FCI protocol the arm's controller speaks.
+    pub fn fci_version(self) -> u16 {
+        match self {
+            ArmModel::Panda => 5,
+            ArmModel::Fr3 => 10,
+        }
+    }
+
+    /// The arm that speaks FCI version `version`, if one of ours does.
+    pub fn of_fci_version(version: u16) -> Option<ArmModel> {
+        ArmModel::ALL
+            .into_iter()
+            .find(|m| m.fci_version() == version)
+    }
+
+    /// Franka's published joint limits of this arm.
+    pub fn limits(self) -> &'static [JointLimits; DOF] {
+        match self {
+            ArmModel::Panda => &panda::LIMITS,
+            ArmModel::Fr3 => &fr3::LIMITS,
+        }
+    }
+
+    /// The limits a motion for this arm is planned within, with velocity, acceleration and
+    /// jerk times `scale` ∈ (0, 1]: the tighter of this arm's and our Panda's on every joint,
+    /// since the twin's cell models the Panda and so can only follow poses and rates both arms
+    /// can take. For the Panda that is [`motion::MotionLimits::panda`].
+    ///
+    /// # Errors
+    /// [`motion::MotionError::BadScale`] for a scale outside (0, 1].
+    pub fn motion_limits(self, scale: f64) -> Result<motion::MotionLimits, motion::MotionError> {
+        let mut limits = motion::MotionLimits::panda(scale)?;
+        for (j, l) in self.limits().iter().enumerate() {
+            limits.q_min[j] = limits.q_min[j].max(l.q_min);
+            limits.q_max[j] = limits.q_max[j].min(l.q_max);
+            limits.velocity[j] = limits.velocity[j].min(l.qd * scale);
+            limits.acceleration[j] = limits.acceleration[j].min(l.qdd * scale);
+            limits.jerk[j] = limits.jerk[j].min(l.qddd * scale);
+        }
+        Ok(limits)
+    }
+}
+
+impl std::fmt::Display for ArmModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn models_by_fci_version() {
+        assert_eq!(ArmModel::of_fci_version(5), Some(ArmModel::Panda));
+        assert_eq!(ArmModel::of_fci_version(10), Some(ArmModel::Fr3));
+        assert_eq!(ArmModel::of_fci_version(7), None);
+    }
+
+    #[test]
+    fn planning_limits_are_within_both_arms() {
+        assert_eq!(
+            ArmModel::Panda.motion_limits(0.5).ok(),
+            motion::MotionLimits::panda(0.5).ok()
+        );
+        let fr3 = ArmModel::Fr3.motion_limits(1.0).expect("scale 1");
+        // Joint 6: the FR3's lower end (0.5445) and the Panda's upper one (3.7525).
+        assert_eq!((fr3.q_min[5], fr3.q_max[5]), (0.5445, 3.7525));
+        // Joint 1 accelerates at the FR3's 10 rad/s² (the Panda's 15), joint 2 at the
+        // Panda's 7.5 (the FR3's 10); velocities are the Panda's, the FR3 being faster.
+        assert_eq!(fr3.acceleration[0], 10.0);
+        assert_eq!(fr3.acceleration[1], 7.5);
+        assert_eq!(
+            Some(fr3.velocity),
+            motion::MotionLimits::panda(1.0).ok().map(|l| l.velocity)
+        );
+        assert!(ArmModel::Fr3.motion_limits(0.0).is_err());
+    }
+}
