@@ -7,7 +7,7 @@ use crate::sim_arm::SimArm;
 use crate::world::Cell;
 use tandem_agents::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, ExternalArm, Gripper, GripperState, JointSample,
-    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus, Stop,
+    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus, SpeedScaling, Stop,
 };
 use tandem_agents::robot::limits::LimitUse;
 
@@ -122,6 +122,17 @@ impl Stop for Mirrored<'_> {
 
     fn recover(&mut self) -> Result<(), DriverError> {
         self.real.recover()
+    }
+}
+
+impl SpeedScaling for Mirrored<'_> {
+    /// The real arm plays its motion at the scale; the twin follows its measured joints.
+    fn set_speed_scale(&mut self, scale: f64) {
+        self.real.set_speed_scale(scale);
+    }
+
+    fn speed_scale(&self) -> f64 {
+        self.real.speed_scale()
     }
 }
 

@@ -14,6 +14,7 @@ pub mod observer;
 pub mod safety;
 pub mod sim_arm;
 pub mod skills;
+pub mod study;
 pub mod telemetry;
 pub mod worker_cell;
 pub mod world;

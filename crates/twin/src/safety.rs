@@ -1,51 +1,109 @@
-//! Speed and separation monitoring, in the style of ISO/TS 15066: whether the robot must
-//! evade the worker's hand this tick.
+//! Speed and separation monitoring as ISO/TS 15066 (clause 5.5.4) means it: the robot's speed
+//! is scaled down continuously as the worker's hand approaches, so that its protective distance
+//! shrinks with the separation; it is at rest when the hand reaches the protective distance of
+//! a robot at rest, and it goes on by itself when the hand leaves.
 //!
-//! The protective separation distance is
+//! The protective separation distance for a robot moving at `v_r` is
 //!
 //! ```text
-//! S_p = v_h (T_r + T_s) + v_r T_r + B + C
+//! S_p(v_r) = v_h (T_r + T_s) + v_r T_r + B + C,   T_s = v_r / a,   B = v_r² / 2a
 //! ```
 //!
-//! with `v_h` the hand's approach speed, `v_r` the robot's speed, `T_r` the time the cell
-//! needs to notice (the tracker's allowed staleness plus one tick), `T_s` the robot's stopping
-//! time from `v_r`, `B = v_r² / 2a` its braking distance and `C` the intrusion and measurement
-//! allowance. The robot evades when the hand is closer than `S_p`, inside the shared area, or
-//! unknown.
+//! with `v_h` the hand's approach speed (ISO 13855's 1.6 m/s), `T_r` the time the cell needs to
+//! notice (the tracker's allowed staleness plus one tick), `T_s` and `B` the robot's stopping
+//! time and distance at its measured braking deceleration `a`, and `C` the clearance kept at
+//! all times (0.10 m) plus the tracking uncertainty (0.02 m).
+//!
+//! The speed scale `s` plays the robot's motions at `s` times their planned speed. Every link
+//! then moves at most at `s · v_full`, where `v_full` bounds the links' speed at scale 1. The
+//! scale for a separation `d` is the linear law
+//!
+//! ```text
+//! s(d) = clamp((d − S_p(0)) / (S_p(v_full) − S_p(0)), 0, 1)
+//! ```
+//!
+//! which is safe because `S_p` is convex in `v_r`: the chord from `(0, S_p(0))` to
+//! `(v_full, S_p(v_full))` lies above it, so `S_p(s(d) · v_full) ≤ d`. The scale falls no faster
+//! than the braking allows (`a / v_full` per second) and rises at a bounded rate, so a motion
+//! slows and resumes smoothly. A robot that moves faster than `s · v_full` anyway (a servo
+//! overshoot) is judged by its measured speed: when `S_p` of that speed exceeds `d`, the scale
+//! drops at the braking rate at once.
+//!
+//! Beside the speed, the verdict says when the robot should get out of the way: the paper's
+//! evade branch, for a hand the cell cannot see, and for a hand in the shared storage while the
+//! robot's task takes its brick from there.
+//!
+//! Two modes: [`SafetyMode::Evade`] (the default) keeps the robot at full speed and has it evade
+//! whenever the hand is within the protective distance of its current speed, in the shared
+//! storage or unknown, holding until the hand is clear of the protective distance at working
+//! speed; [`SafetyMode::Scale`] is the speed scaling above, with a protective stop instead of an
+//! evasion for a close hand. With the scale, the robot stops wherever the hand reaches it, and
+//! the simulated worker passes a robot at rest, so its hand can walk into it: those walk-ins are
+//! counted apart (the report's `walk_ins`), and the plan does not yet keep the robot out of the
+//! worker's paths, which is why the scale is not the default yet.
+
+use tandem_agents::human::HandState;
 
 use crate::world::Zone;
-use tandem_agents::human::HandState;
+
+/// How the robot keeps clear of the hand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SafetyMode {
+    /// Full speed, and an evasion whenever the hand is within the protective distance.
+    Evade,
+    /// Speed scaled down continuously with the separation, a protective stop at the
+    /// protective distance of a robot at rest.
+    Scale,
+}
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SafetyParams {
+    pub mode: SafetyMode,
     /// ISO 13855's hand approach speed, 1.6 m/s.
     pub hand_speed: f64,
     /// Time to notice (s): tracker staleness limit and one control tick.
     pub reaction_time: f64,
-    /// The robot's braking deceleration at its fastest link (m/s²).
+    /// The robot's braking deceleration at its fastest point (m/s²), as measured on the
+    /// simulated arm's protective stop (`tests/safety.rs`).
     pub braking: f64,
     /// The clearance kept at all times (0.10 m) and the tracking uncertainty (0.02 m).
     pub allowance: f64,
+    /// The fastest any point of the robot moves at speed scale 1 (m/s), as measured over the
+    /// skills' motions (`tests/safety.rs`), with a margin.
+    pub full_speed: f64,
+    /// How fast the speed scale may rise (per second): a resumed motion speeds up over this.
+    pub scale_rise: f64,
     /// An evasion lasts at least this long (s) after its last cause.
     pub hold: f64,
-    /// The robot resumes only when the hand is clear of the protective distance at this speed
-    /// (m/s), the speed its links reach at work. Without it the robot stops, its protective
-    /// distance shrinks, it starts, the distance grows, and it stops again.
+    /// Below this speed (m/s) the robot counts as at rest: a hand that comes within the
+    /// clearance of a robot at rest walked into it.
+    pub rest_speed: f64,
+    /// In [`SafetyMode::Evade`]: the robot resumes only when the hand is clear of the
+    /// protective distance at this speed (m/s), the speed its links reach at work. Without it
+    /// the robot stops, its protective distance shrinks, it starts, the distance grows, and it
+    /// stops again.
     pub resume_speed: f64,
 }
 
 impl Default for SafetyParams {
     fn default() -> Self {
         SafetyParams {
+            mode: SafetyMode::Evade,
             hand_speed: 1.6,
             reaction_time: 0.101,
             braking: 4.0,
             allowance: 0.12,
+            full_speed: 1.0,
+            scale_rise: 2.0,
             hold: 0.5,
+            rest_speed: 0.01,
             resume_speed: 0.5,
         }
     }
 }
+
+/// The clearance every tick must keep between a moving robot and the hand (m).
+pub const CLEARANCE: f64 = 0.10;
 
 impl SafetyParams {
     /// `S_p` for a robot moving at `robot_speed` m/s.
@@ -58,25 +116,67 @@ impl SafetyParams {
             + braking_distance
             + self.allowance
     }
+
+    /// The speed scale the separation `d` allows (the linear law of the module docs).
+    pub fn allowed_scale(&self, d: f64) -> f64 {
+        let stop = self.protective_distance(0.0);
+        let full = self.protective_distance(self.full_speed);
+        ((d - stop) / (full - stop)).clamp(0.0, 1.0)
+    }
+
+    /// How fast the scale may fall (per second): the braking deceleration at full speed.
+    pub fn scale_fall(&self) -> f64 {
+        self.braking / self.full_speed
+    }
 }
 
-/// Why the robot evades this tick, or `None` if it may work.
+/// Why the robot gets out of the way this tick.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EvadeReason {
     HandUnknown(String),
-    InSharedArea,
+    /// In [`SafetyMode::Evade`]: the hand is within the protective distance.
     TooClose {
         distance: f64,
         protective: f64,
     },
-    /// The cause has gone, but the hand is not yet clear enough to resume.
+    /// The hand is in the shared storage, where the robot's task takes its brick.
+    InSharedArea,
+    /// The cause has gone, but the hold has not run out.
     Holding,
 }
 
-/// The verdict over time: [`judge`] each tick, with the hold and the resume distance.
+/// The monitor's verdict for one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Verdict {
+    /// The speed scale for the next control cycle, in [0, 1].
+    pub scale: f64,
+    /// The protective distance for the robot's measured speed (m).
+    pub protective: f64,
+    /// Why the robot must get out of the way, if it must (the tree's evade branch).
+    pub evade: Option<EvadeReason>,
+}
+
+/// What the monitor sees of the cell this tick.
+pub struct Sensed<'a> {
+    pub hand: &'a HandState,
+    /// Hand to robot distance (m), when the hand is known and in the cell.
+    pub separation: Option<f64>,
+    /// The fastest point of the robot (m/s), measured.
+    pub robot_speed: f64,
+    /// The fastest link body's centre of mass (m/s): the speed [`SafetyMode::Evade`] was
+    /// tuned on, kept so that its episodes stay as they were.
+    pub link_speed: f64,
+    pub shared: &'a Zone,
+    /// Whether the robot's current task takes its brick from the shared storage and has not
+    /// yet taken it.
+    pub needs_shared: bool,
+}
+
+/// The verdict over time: the scale's rate limits and the evasion's hold.
 #[derive(Clone, Debug)]
 pub struct Monitor {
     pub params: SafetyParams,
+    scale: f64,
     last_cause: Option<f64>,
 }
 
@@ -84,26 +184,80 @@ impl Monitor {
     pub fn new(params: SafetyParams) -> Self {
         Monitor {
             params,
+            scale: 1.0,
             last_cause: None,
         }
     }
 
-    pub fn update(
+    /// The scale last commanded.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    pub fn update(&mut self, now: f64, dt: f64, seen: &Sensed<'_>) -> Verdict {
+        match self.params.mode {
+            SafetyMode::Evade => self.update_evade(now, seen),
+            SafetyMode::Scale => self.update_scale(now, dt, seen),
+        }
+    }
+
+    fn update_scale(&mut self, now: f64, dt: f64, seen: &Sensed<'_>) -> Verdict {
+        let p = &self.params;
+        let protective = p.protective_distance(seen.robot_speed);
+        // An unknown hand may be anywhere: a protective stop until it is seen again.
+        let target = match (seen.hand, seen.separation) {
+            (HandState::Unknown(_), _) => 0.0,
+            (HandState::Known(_), Some(d)) if d < protective => 0.0,
+            (HandState::Known(_), Some(d)) => p.allowed_scale(d),
+            (HandState::Known(_), None) | (HandState::Gone, _) => 1.0,
+        };
+        self.scale = if target < self.scale {
+            (self.scale - p.scale_fall() * dt).max(target)
+        } else {
+            (self.scale + p.scale_rise * dt).min(target)
+        };
+        let evade = self.held(now, judge(seen), |_| true);
+        Verdict {
+            scale: self.scale,
+            protective,
+            evade,
+        }
+    }
+
+    fn update_evade(&mut self, now: f64, seen: &Sensed<'_>) -> Verdict {
+        let p = &self.params;
+        let protective = p.protective_distance(seen.link_speed);
+        let cause = judge(seen).or(match (seen.hand, seen.separation) {
+            (HandState::Known(_), Some(d)) if d < protective => Some(EvadeReason::TooClose {
+                distance: d,
+                protective,
+            }),
+            _ => None,
+        });
+        let resume_at = p.protective_distance(p.resume_speed);
+        let clear = |seen: &Sensed<'_>| seen.separation.is_none_or(|d| d >= resume_at);
+        let evade = self.held(now, cause, |_| clear(seen));
+        Verdict {
+            scale: 1.0,
+            protective,
+            evade,
+        }
+    }
+
+    /// An evasion's cause, or its hold after the cause: at least `hold` seconds, and until
+    /// `clear` says the hand is clear enough to resume.
+    fn held(
         &mut self,
         now: f64,
-        hand: &HandState,
-        shared: &Zone,
-        separation: Option<f64>,
-        robot_speed: f64,
+        cause: Option<EvadeReason>,
+        clear: impl Fn(f64) -> bool,
     ) -> Option<EvadeReason> {
-        if let Some(why) = judge(&self.params, hand, shared, separation, robot_speed) {
+        if cause.is_some() {
             self.last_cause = Some(now);
-            return Some(why);
+            return cause;
         }
         let since = self.last_cause?;
-        let resume_at = self.params.protective_distance(self.params.resume_speed);
-        let clear = separation.is_none_or(|d| d >= resume_at);
-        if now - since < self.params.hold || !clear {
+        if now - since < self.params.hold || !clear(since) {
             return Some(EvadeReason::Holding);
         }
         self.last_cause = None;
@@ -111,30 +265,16 @@ impl Monitor {
     }
 }
 
-/// The verdict for one tick.
-pub fn judge(
-    params: &SafetyParams,
-    hand: &HandState,
-    shared: &Zone,
-    separation: Option<f64>,
-    robot_speed: f64,
-) -> Option<EvadeReason> {
-    let pose = match hand {
+/// Whether the hand is in the robot's way this tick, and why.
+pub fn judge(seen: &Sensed<'_>) -> Option<EvadeReason> {
+    let pose = match seen.hand {
         HandState::Unknown(why) => return Some(EvadeReason::HandUnknown(why.to_string())),
+        HandState::Gone => return None,
         HandState::Known(p) => p,
     };
     let p = pose.translation.vector;
-    if shared.contains([p.x, p.y, p.z]) {
-        return Some(EvadeReason::InSharedArea);
-    }
-    let protective = params.protective_distance(robot_speed);
-    match separation {
-        Some(d) if d < protective => Some(EvadeReason::TooClose {
-            distance: d,
-            protective,
-        }),
-        _ => None,
-    }
+    (seen.needs_shared && seen.shared.contains([p.x, p.y, p.z]))
+        .then_some(EvadeReason::InSharedArea)
 }
 
 #[cfg(test)]
@@ -142,6 +282,56 @@ mod tests {
     use super::*;
     use crate::world::convert::Pose;
     use tandem_agents::human::Unknown;
+
+    fn shared() -> Zone {
+        Zone::new("shared_storage", [0.18, -0.235, 0.0], [0.32, 0.0, 0.2])
+    }
+
+    fn seen<'a>(hand: &'a HandState, shared: &'a Zone, d: Option<f64>, v: f64) -> Sensed<'a> {
+        Sensed {
+            hand,
+            separation: d,
+            robot_speed: v,
+            link_speed: v,
+            shared,
+            needs_shared: true,
+        }
+    }
+
+    fn scaled() -> SafetyParams {
+        SafetyParams {
+            mode: SafetyMode::Scale,
+            ..SafetyParams::default()
+        }
+    }
+
+    #[test]
+    fn an_evasion_holds_until_the_hand_is_clear_for_working_speed() {
+        let p = SafetyParams::default();
+        let zone = shared();
+        let resume = p.protective_distance(p.resume_speed);
+        let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
+        let mut m = Monitor::new(p.clone());
+        let mut at =
+            |m: &mut Monitor, t: f64, d: f64| m.update(t, 0.001, &seen(&hand, &zone, Some(d), 0.0));
+        assert_eq!(at(&mut m, 0.0, 1.0).evade, None);
+        assert!(matches!(
+            at(&mut m, 1.0, 0.2).evade,
+            Some(EvadeReason::TooClose { .. })
+        ));
+        // Out of the stopped robot's protective distance, but not of the working one.
+        let between = (p.protective_distance(0.0) + resume) / 2.0;
+        assert_eq!(at(&mut m, 2.0, between).evade, Some(EvadeReason::Holding));
+        let mut m = Monitor::new(p.clone());
+        at(&mut m, 1.0, 0.2);
+        assert_eq!(at(&mut m, 1.2, resume).evade, Some(EvadeReason::Holding));
+        assert_eq!(at(&mut m, 1.6, resume).evade, None);
+        assert_eq!(
+            at(&mut m, 1.7, resume).scale,
+            1.0,
+            "the evade mode never slows"
+        );
+    }
 
     #[test]
     fn the_protective_distance_grows_with_the_robots_speed() {
@@ -155,51 +345,104 @@ mod tests {
     }
 
     #[test]
-    fn an_evasion_holds_until_the_hand_is_clear_for_working_speed() {
-        let p = SafetyParams::default();
-        let resume = p.protective_distance(p.resume_speed);
-        let shared = Zone::new("shared_storage", [0.18, -0.235, 0.0], [0.32, 0.0, 0.2]);
-        let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
-        let mut m = Monitor::new(p.clone());
-        assert_eq!(m.update(0.0, &hand, &shared, Some(1.0), 0.0), None);
-        assert!(matches!(
-            m.update(1.0, &hand, &shared, Some(0.2), 0.0),
-            Some(EvadeReason::TooClose { .. })
-        ));
-        // Out of the stopped robot's protective distance, but not of the working one.
-        let between = (p.protective_distance(0.0) + resume) / 2.0;
-        assert_eq!(
-            m.update(2.0, &hand, &shared, Some(between), 0.0),
-            Some(EvadeReason::Holding)
-        );
-        let mut m = Monitor::new(p.clone());
-        m.update(1.0, &hand, &shared, Some(0.2), 0.0);
-        assert_eq!(
-            m.update(1.2, &hand, &shared, Some(resume), 0.0),
-            Some(EvadeReason::Holding)
-        );
-        assert_eq!(m.update(1.6, &hand, &shared, Some(resume), 0.0), None);
+    fn the_linear_scale_law_keeps_every_allowed_speed_inside_its_protective_distance() {
+        let p = scaled();
+        for i in 0..=1000 {
+            let d = i as f64 * 0.002;
+            let v = p.allowed_scale(d) * p.full_speed;
+            assert!(
+                p.protective_distance(v) <= d + 1e-12 || v == 0.0,
+                "at {d} m the law allows {v} m/s, whose S_p is {}",
+                p.protective_distance(v)
+            );
+        }
+        assert_eq!(p.allowed_scale(p.protective_distance(0.0)), 0.0);
+        assert_eq!(p.allowed_scale(p.protective_distance(p.full_speed)), 1.0);
     }
 
     #[test]
-    fn unknown_shared_area_and_close_hands_make_the_robot_evade() {
-        let p = SafetyParams::default();
-        let shared = Zone::new("shared_storage", [0.18, -0.235, 0.0], [0.32, 0.0, 0.2]);
+    fn the_scale_falls_at_the_braking_rate_and_rises_by_itself_when_the_hand_leaves() {
+        let p = scaled();
+        let zone = shared();
         let far = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
-        assert_eq!(judge(&p, &far, &shared, Some(0.5), 0.2), None);
-        assert!(matches!(
-            judge(&p, &far, &shared, Some(0.2), 0.2),
-            Some(EvadeReason::TooClose { .. })
-        ));
+        let mut m = Monitor::new(p.clone());
+        let dt = 0.001;
+        // The hand at the stopped robot's protective distance: the scale falls, one braking
+        // step a tick, to zero.
+        let stop = p.protective_distance(0.0);
+        let first = m.update(0.0, dt, &seen(&far, &zone, Some(stop), 0.0));
+        assert!((first.scale - (1.0 - p.scale_fall() * dt)).abs() < 1e-12);
+        let mut t = dt;
+        while m.scale() > 0.0 {
+            m.update(t, dt, &seen(&far, &zone, Some(stop), 0.0));
+            t += dt;
+            assert!(t < 1.0, "the scale never reached zero");
+        }
+        assert!(
+            (t - p.full_speed / p.braking).abs() < 2.0 * dt,
+            "stopped after {t} s"
+        );
+        // The hand leaves: the scale rises at its rate, up to 1.
+        let clear = m.update(t, dt, &seen(&far, &zone, Some(2.0), 0.0));
+        assert!((clear.scale - p.scale_rise * dt).abs() < 1e-12);
+        for k in 0..1000 {
+            m.update(t + k as f64 * dt, dt, &seen(&far, &zone, Some(2.0), 0.0));
+        }
+        assert_eq!(m.scale(), 1.0);
+        assert_eq!(
+            clear.evade, None,
+            "a hand that only came close is no evasion"
+        );
+    }
+
+    #[test]
+    fn a_robot_faster_than_its_scale_brakes_at_once() {
+        let p = scaled();
+        let zone = shared();
+        let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
+        let mut m = Monitor::new(p.clone());
+        // At 0.5 m the law allows some speed, but not the measured 1.5 m/s.
+        assert!(p.allowed_scale(0.5) > 0.0);
+        assert!(p.protective_distance(1.5) > 0.5);
+        let v = m.update(0.0, 0.001, &seen(&hand, &zone, Some(0.5), 1.5));
+        assert!(v.scale < 1.0);
+        assert_eq!(v.protective, p.protective_distance(1.5));
+    }
+
+    #[test]
+    fn unknown_hands_stop_the_robot_and_a_hand_in_the_shared_storage_it_needs_makes_it_evade() {
+        let p = scaled();
+        let zone = shared();
+        let unknown = HandState::Unknown(Unknown::Stale { age_s: 0.2 });
+        let mut m = Monitor::new(p.clone());
+        let v = m.update(0.0, 0.001, &seen(&unknown, &zone, None, 0.0));
+        assert!(matches!(v.evade, Some(EvadeReason::HandUnknown(_))));
+        assert!(v.scale < 1.0, "an unknown hand brakes the robot");
         let inside = HandState::Known(Pose::translation(0.25, -0.1, 0.05));
         assert_eq!(
-            judge(&p, &inside, &shared, Some(0.5), 0.0),
+            judge(&seen(&inside, &zone, Some(0.5), 0.0)),
             Some(EvadeReason::InSharedArea)
         );
-        let unknown = HandState::Unknown(Unknown::Stale { age_s: 0.2 });
-        assert!(matches!(
-            judge(&p, &unknown, &shared, None, 0.0),
-            Some(EvadeReason::HandUnknown(_))
-        ));
+        let elsewhere = Sensed {
+            needs_shared: false,
+            ..seen(&inside, &zone, Some(0.5), 0.0)
+        };
+        assert_eq!(
+            judge(&elsewhere),
+            None,
+            "a hand working where the robot is not going"
+        );
+        // The evasion holds for its hold after the cause, then ends.
+        let mut m = Monitor::new(p.clone());
+        m.update(1.0, 0.001, &seen(&inside, &zone, Some(0.5), 0.0));
+        let far = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
+        let held = m.update(1.2, 0.001, &seen(&far, &zone, Some(2.0), 0.0));
+        assert_eq!(held.evade, Some(EvadeReason::Holding));
+        let over = m.update(
+            1.0 + p.hold + 0.01,
+            0.001,
+            &seen(&far, &zone, Some(2.0), 0.0),
+        );
+        assert_eq!(over.evade, None);
     }
 }

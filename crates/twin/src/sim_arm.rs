@@ -12,7 +12,7 @@ use rapier3d::prelude::{RigidBodyHandle, Vector as Vec3};
 use tandem_agents::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperCommand, GripperState,
     GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
-    MotionStatus, Stop,
+    MotionStatus, SpeedScaling, Stop,
 };
 use tandem_agents::robot::limits::{LimitUse, Quantity, SIM_START_TOLERANCE};
 use tandem_agents::robot::panda::{self, DOF, LIMITS};
@@ -58,6 +58,8 @@ pub struct SimArm {
     gravity: [f64; DOF],
     /// Cycles in which a joint's servo demand hit its torque limit.
     pub saturated_cycles: u64,
+    /// The speed and separation monitor's scale on the trajectory's speed.
+    scale: f64,
 }
 
 impl SimArm {
@@ -120,6 +122,7 @@ impl SimArm {
             weights,
             gravity: [0.0; DOF],
             saturated_cycles: 0,
+            scale: 1.0,
         };
         arm.sense(cell);
         Ok(arm)
@@ -150,9 +153,9 @@ impl SimArm {
         if self.fault.is_none()
             && let Some((traj, t)) = &mut self.trajectory
         {
-            *t += dt;
-            if let Some(sample) = traj.sample(*t) {
-                self.target = sample;
+            *t += dt * self.scale;
+            if let Some((q, dq)) = traj.sample(*t) {
+                self.target = (q, dq.map(|v| v * self.scale));
             }
             if *t < traj.duration() {
                 self.motion = MotionStatus::Moving {
@@ -357,6 +360,16 @@ fn link_order(name: &str) -> Option<usize> {
         return i.parse::<usize>().ok().map(|i| i.min(DOF));
     }
     (name.starts_with("panda_hand") || name.contains("finger")).then_some(DOF)
+}
+
+impl SpeedScaling for SimArm {
+    fn set_speed_scale(&mut self, scale: f64) {
+        self.scale = scale.clamp(0.0, 1.0);
+    }
+
+    fn speed_scale(&self) -> f64 {
+        self.scale
+    }
 }
 
 impl JointStateSensor for SimArm {

@@ -21,6 +21,10 @@ pub struct TickView<'a> {
     pub tcp: [f64; 3],
     /// Hand to robot distance (m), when a hand is in the cell and known.
     pub separation: Option<f64>,
+    /// The speed scale speed and separation monitoring commands (1 without a hand).
+    pub speed_scale: f64,
+    /// The protective distance at the robot's measured speed (m), when a hand is in the cell.
+    pub protective_distance: Option<f64>,
     /// What the cell knew of the hand this tick, when a hand source is in the episode.
     pub hand: Option<&'a HandState>,
     /// Whether the evade branch has the robot.

@@ -27,15 +27,18 @@ pub use guard::{GuardLimits, PoseGuard};
 pub enum HandState {
     /// The palm's pose in the table frame.
     Known(Pose),
-    /// No pose to trust; safety treats it as a hand in the shared area.
+    /// No pose to trust; safety stops the robot until the hand is seen again.
     Unknown(Unknown),
+    /// The worker has left the cell (a recording that ended): there is no hand to keep clear
+    /// of, and no worker to wait for.
+    Gone,
 }
 
 impl HandState {
     pub fn pose(&self) -> Option<&Pose> {
         match self {
             HandState::Known(p) => Some(p),
-            HandState::Unknown(_) => None,
+            HandState::Unknown(_) | HandState::Gone => None,
         }
     }
 

@@ -314,10 +314,28 @@ pub trait ArmMonitor {
     fn status(&self) -> ArmStatus;
 }
 
-/// Everything the behavior tree needs of an arm.
-pub trait Arm: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor {}
+/// Speed and separation monitoring's handle on an arm: the rate at which it plays its motions.
+///
+/// A scale `s` in [0, 1] plays the current and later trajectories at `s` times their planned
+/// speed: positions stay on the planned path, velocities are `s` times the planned ones, and
+/// `s = 0` holds the arm where it is on its path (a protective stop that resumes by itself when
+/// the scale rises again). The caller bounds how fast `s` changes, so that the joints' extra
+/// acceleration (`ds/dt` times the planned velocity) stays within the arm's limits.
+pub trait SpeedScaling {
+    fn set_speed_scale(&mut self, scale: f64);
+    fn speed_scale(&self) -> f64;
+}
 
-impl<T: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor> Arm for T {}
+/// Everything the behavior tree and the safety monitor need of an arm.
+pub trait Arm:
+    JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor + SpeedScaling
+{
+}
+
+impl<T: JointStateSensor + JointTrajectoryClient + Gripper + Stop + ArmMonitor + SpeedScaling> Arm
+    for T
+{
+}
 
 /// An arm outside the twin (the real Panda, or a stand-in for it), which the twin's cell
 /// mirrors as a monitor.

@@ -6,15 +6,17 @@
 use crate::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, ExternalArm, Fault, Gripper, GripperCommand, GripperState,
     GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
-    MotionStatus, Stop,
+    MotionStatus, SpeedScaling, Stop,
 };
 use crate::robot::panda::{self, DOF};
 
 pub struct IdealArm {
     names: Vec<String>,
     state: JointSample,
-    /// The trajectory under way and when it started.
+    /// The trajectory under way and how far along it the arm is (s of planned time).
     trajectory: Option<(JointTrajectory, f64)>,
+    /// The speed and separation monitor's scale on the trajectory's speed.
+    scale: f64,
     motion: MotionStatus,
     gripper: GripperState,
     command: Option<GripperCommand>,
@@ -33,6 +35,7 @@ impl IdealArm {
                 ..JointSample::default()
             },
             trajectory: None,
+            scale: 1.0,
             motion: MotionStatus::Idle,
             gripper: GripperState {
                 width: 2.0 * panda::FINGER_TRAVEL,
@@ -72,7 +75,7 @@ impl JointTrajectoryClient for IdealArm {
             elapsed: 0.0,
             duration: trajectory.duration(),
         };
-        self.trajectory = Some((trajectory, self.now));
+        self.trajectory = Some((trajectory, 0.0));
         Ok(())
     }
 
@@ -127,6 +130,16 @@ impl Stop for IdealArm {
     }
 }
 
+impl SpeedScaling for IdealArm {
+    fn set_speed_scale(&mut self, scale: f64) {
+        self.scale = scale.clamp(0.0, 1.0);
+    }
+
+    fn speed_scale(&self) -> f64 {
+        self.scale
+    }
+}
+
 impl ArmMonitor for IdealArm {
     fn status(&self) -> ArmStatus {
         ArmStatus::of(self.fault.as_ref(), &self.motion)
@@ -147,12 +160,13 @@ impl ExternalArm for IdealArm {
             self.fault = Some(fault);
         }
         if self.fault.is_none()
-            && let Some((trajectory, started)) = &self.trajectory
+            && let Some((trajectory, along)) = &mut self.trajectory
         {
-            let t = now - started;
+            *along += dt * self.scale;
+            let t = *along;
             if let Some((q, dq)) = trajectory.sample(t) {
                 self.state.q = q;
-                self.state.dq = dq;
+                self.state.dq = dq.map(|v| v * self.scale);
             }
             if t >= trajectory.duration() {
                 self.trajectory = None;

@@ -27,7 +27,7 @@ use rand_chacha::ChaCha8Rng;
 use tandem_agents::bt::{Blackboard, RobotTree};
 use tandem_agents::human::HandState;
 use tandem_agents::human::synthetic::{RobotSeen, SyntheticWorker};
-use tandem_agents::robot::driver::DriverError;
+use tandem_agents::robot::driver::{DriverError, MotionStatus};
 use tandem_agents::robot::kinematics::RobotModel;
 use tandem_agents::robot::panda;
 use tandem_core::executive::{Cobos, CobosConfig, Executive, Timed, journal};
@@ -56,6 +56,9 @@ enum Flow {
 struct HandTick {
     state: Option<HandState>,
     separation: Option<f64>,
+    /// The speed scale commanded, and the protective distance at the robot's speed (m).
+    scale: Option<f64>,
+    protective: Option<f64>,
 }
 
 /// Every part of one episode in the physics cell, and what carries from tick to tick.
@@ -86,6 +89,8 @@ struct Episode<'a, A: CellArm> {
     steps: u64,
     report: TwinReport,
     wall: Instant,
+    /// The hand was within the clearance of the robot at rest last tick.
+    walked_in: bool,
 }
 
 /// Runs one episode on the arm that `make_arm` puts into the cell.
@@ -206,8 +211,11 @@ impl<'a, A: CellArm> Episode<'a, A> {
             config.dt,
             config.seed ^ 0x005e_ed1c,
         );
+        // Each re-plan ends on its node limit, so plans do not depend on the machine; the wall
+        // budget is only a safety cap (the journal says which of the two ended each solve).
         let policy_config = CobosConfig {
-            node_limit: Some(10_000),
+            node_limit: Some(tandem_core::executive::cobos::NODE_LIMIT),
+            budget: tandem_core::executive::cobos::WALL_CAP,
             ..CobosConfig::default()
         };
         let journal = open_journal(config, &set, &policy_config)?;
@@ -249,6 +257,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
             done_at: None,
             steps: 0,
             wall,
+            walked_in: false,
         })
     }
 
@@ -266,8 +275,8 @@ impl<'a, A: CellArm> Episode<'a, A> {
         }
         self.pace(now);
         self.move_worker(now, tcp);
-        let hand = self.sense_hand(now);
-        self.judge_safety(now, &hand);
+        let mut hand = self.sense_hand(now);
+        self.judge_safety(now, &mut hand);
         self.tick_tree();
         self.step_physics(now);
         if let Flow::Stop = self.check_arm(now, telemetry) {
@@ -418,10 +427,13 @@ impl<'a, A: CellArm> Episode<'a, A> {
             return HandTick::default();
         };
         let state = source.sample(now);
-        if let Some(p) = state.pose() {
-            self.cell.place_hand(p);
-        } else {
-            self.report.hand_unknown_ticks += 1;
+        match &state {
+            HandState::Known(p) => self.cell.place_hand(p),
+            HandState::Unknown(_) => self.report.hand_unknown_ticks += 1,
+            HandState::Gone => {
+                self.cell.remove_hand();
+                self.report.worker_left_at.get_or_insert(now);
+            }
         }
         if let Some(l) = self.people.live.as_mut() {
             l.palm = state.pose().map(|p| p.translation.vector.into());
@@ -430,7 +442,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
         let separation = closest.as_ref().map(|s| s.distance);
         self.people.seen = separation.map(|distance| RobotSeen {
             distance,
-            speed: self.cell.robot_speed(),
+            speed: self.cell.link_speed(),
         });
         if let Some(sep) = &closest
             && self
@@ -444,25 +456,88 @@ impl<'a, A: CellArm> Episode<'a, A> {
         HandTick {
             state: Some(state),
             separation,
+            ..HandTick::default()
         }
     }
 
-    /// Speed and separation: whether the robot must evade the hand, on the blackboard for the
-    /// tree's evade branch, and the evasions for the report.
-    fn judge_safety(&mut self, now: f64, hand: &HandTick) {
+    /// Speed and separation: the speed scale for the arm, the evade flag on the blackboard
+    /// for the tree's evade branch, and the robot's time evading, stopped and slowed.
+    fn judge_safety(&mut self, now: f64, hand: &mut HandTick) {
         let Some(state) = &hand.state else {
             return;
         };
-        let speed = self.cell.robot_speed();
-        let verdict = self
-            .monitor
-            .update(now, state, &self.shared, hand.separation, speed);
-        self.bb.human_near = verdict.is_some();
-        match (verdict, self.report.evasions.last_mut()) {
-            (Some(_), Some(last)) if last.1 >= now - 1.5 * self.config.dt => last.1 = now,
-            (Some(why), _) => self.report.evasions.push((now, now, format!("{why:?}"))),
+        let dt = self.config.dt;
+        let robot_speed = self.cell.robot_speed();
+        // The evade mode evades for a hand anywhere in the shared storage, as it always has.
+        let needs_shared =
+            self.monitor.params.mode == safety::SafetyMode::Evade || self.needs_shared();
+        let verdict = self.monitor.update(
+            now,
+            dt,
+            &safety::Sensed {
+                hand: state,
+                separation: hand.separation,
+                robot_speed,
+                link_speed: self.cell.link_speed(),
+                shared: &self.shared,
+                needs_shared,
+            },
+        );
+        hand.scale = Some(verdict.scale);
+        hand.protective = Some(verdict.protective);
+        self.skills.arm.set_speed_scale(verdict.scale);
+        self.bb.human_near = verdict.evade.is_some();
+        let r = &mut self.report;
+        if self.bb.human_near {
+            r.robot_evading_s += dt;
+        }
+        // Stopped and slowed count while a motion is under way: a robot at rest with nothing to
+        // do is idle, not held.
+        if matches!(self.skills.arm.motion(), MotionStatus::Moving { .. }) {
+            if verdict.scale <= 0.0 {
+                r.robot_stopped_s += dt;
+            } else if verdict.scale < 1.0 {
+                r.robot_slowed_s += dt;
+            }
+        }
+        match (verdict.evade, r.evasions.last_mut()) {
+            (Some(_), Some(last)) if last.1 >= now - 1.5 * dt => last.1 = now,
+            (Some(why), _) => r.evasions.push((now, now, format!("{why:?}"))),
             (None, _) => {}
         }
+        // Within the clearance, a moving robot is a failure of the monitor; a robot at rest
+        // was walked into, which is the hand's doing, and is counted apart.
+        if let Some(d) = hand.separation {
+            let at_rest = robot_speed <= self.monitor.params.rest_speed;
+            if !at_rest && r.min_separation_moving_m.is_none_or(|m| d < m) {
+                r.min_separation_moving_m = Some(d);
+            }
+            let inside = d < safety::CLEARANCE && at_rest;
+            if inside {
+                if !self.walked_in {
+                    r.walk_ins += 1;
+                }
+                r.walk_in_s += dt;
+            }
+            self.walked_in = inside;
+        }
+    }
+
+    /// Whether the robot's current task takes its brick from the shared storage and has not
+    /// taken it yet: a hand there is then in the robot's way.
+    fn needs_shared(&self) -> bool {
+        let Some(due) = self.bb.current() else {
+            return false;
+        };
+        let start = self.set.tasks[due.task]
+            .block
+            .and_then(|b| self.set.blocks.get(b))
+            .map(|b| [b.start[0], b.start[1], b.start[2]]);
+        let loaded = self
+            .skills
+            .work()
+            .is_some_and(|w| w.task == due.task && (w.loaded || w.released));
+        !loaded && start.is_some_and(|p| self.shared.contains(p))
     }
 
     /// The behavior tree runs the skills on the arm for one period.
@@ -500,6 +575,8 @@ impl<'a, A: CellArm> Episode<'a, A> {
             cell: &self.cell,
             tcp,
             separation: hand.separation,
+            speed_scale: hand.scale.unwrap_or(1.0),
+            protective_distance: hand.protective,
             hand: hand.state.as_ref(),
             evading: self.bb.human_near,
             joint_limit_use: self.skills.arm.limit_use().max(),

@@ -50,8 +50,29 @@ pub struct TwinReport {
     pub min_separation_at: Option<(f64, String)>,
     /// Spans of simulated time in which the robot evaded the hand: start, end, first reason.
     pub evasions: Vec<(f64, f64, String)>,
+    /// Time the evade branch had the robot (s).
+    pub robot_evading_s: f64,
+    /// Time a motion was under way at a commanded speed of zero: held by speed and separation
+    /// monitoring (s).
+    pub robot_stopped_s: f64,
+    /// Time a motion was under way at a speed scale between 0 and 1 (s).
+    pub robot_slowed_s: f64,
+    /// The closest the hand came to the robot while the robot moved (m): the monitor's
+    /// guarantee is that this never falls below the 0.10 m clearance.
+    pub min_separation_moving_m: Option<f64>,
+    /// Times the hand came within the clearance of a robot at rest (the hand's doing), and
+    /// for how long in all (s).
+    pub walk_ins: u32,
+    pub walk_in_s: f64,
+    /// Objective fluency over the makespan (robot and human idle time, concurrent activity,
+    /// functional delay), when the job finished.
+    pub fluency: Option<tandem_core::fluency::Fluency>,
+    /// The makespan over the first plan's.
+    pub plan_ratio: Option<f64>,
     /// Control ticks in which the hand was unknown.
     pub hand_unknown_ticks: u64,
+    /// When the worker left the cell (a recorded hand whose recording ended).
+    pub worker_left_at: Option<f64>,
     /// What the hand source reported about its stream (malformed lines and the like).
     #[serde(skip)]
     pub hand_notes: Vec<String>,
@@ -88,6 +109,22 @@ impl TwinReport {
             }
         }
         self.replans = executive.policy().stats().solve_ms.len();
+        if let Some(makespan) = self.makespan_s {
+            let robot = set.agent_index("robot");
+            let human = set.agent_index("human");
+            if let Some(robot) = robot {
+                self.fluency = Some(tandem_core::fluency::measure(
+                    executive.job(),
+                    robot,
+                    human,
+                    makespan,
+                ));
+            }
+            self.plan_ratio = self
+                .planned_makespan_s
+                .filter(|p| *p > 0.0)
+                .map(|p| makespan / p);
+        }
         self.rejections = executive.job().rejections();
         self.undos = executive.job().undos();
         self.log = executive

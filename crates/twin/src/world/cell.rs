@@ -296,12 +296,44 @@ impl Cell {
         }
     }
 
-    /// The speed of the robot's fastest link body (m/s), for speed and separation monitoring.
-    pub fn robot_speed(&self) -> f64 {
+    /// The worker has left the cell: the hand's body goes, and with it any separation.
+    pub fn remove_hand(&mut self) {
+        self.worker_release();
+        if let Some(hand) = self.hand.take() {
+            self.physics.remove_body(hand.body);
+        }
+    }
+
+    /// The speed of the robot's fastest link body, at its centre of mass (m/s): what the
+    /// evade mode of speed and separation monitoring judges by.
+    pub fn link_speed(&self) -> f64 {
         self.robot
             .links()
             .filter_map(|(_, h)| self.physics.bodies.get(h))
             .map(|b| b.linvel().length() as f64)
+            .fold(0.0, f64::max)
+    }
+
+    /// The speed of the robot's fastest point (m/s): for each collider, its body's linear
+    /// speed plus its angular speed times the collider's farthest reach from the body's centre
+    /// of mass. A link that turns about its own centre moves its ends though its centre stands.
+    pub fn robot_speed(&self) -> f64 {
+        let bodies = &self.physics.bodies;
+        self.robot
+            .colliders
+            .iter()
+            .filter_map(|(_, c)| {
+                let collider = self.physics.colliders.get(*c)?;
+                let body = bodies.get(collider.parent()?)?;
+                let aabb = collider.compute_aabb();
+                let centre = body.center_of_mass();
+                let reach = aabb
+                    .vertices()
+                    .iter()
+                    .map(|v| (*v - centre).length())
+                    .fold(0.0f32, f32::max);
+                Some((body.linvel().length() + body.angvel().length() * reach) as f64)
+            })
             .fold(0.0, f64::max)
     }
 
