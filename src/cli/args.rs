@@ -96,6 +96,10 @@ pub struct SimulateArgs {
     /// Perfect knowledge of the answers: tasks the human would reject are robot-only.
     #[arg(long)]
     pub det_job: bool,
+    /// Take the realised durations and the human's answers (and, if it has one, the planner's
+    /// sample) from this JSON file instead of drawing them (docs/study.md, "Paired runs").
+    #[arg(long, value_name = "TRUTH.json")]
+    pub truth: Option<PathBuf>,
     /// How the shared area is granted: reservation (the paper's code) or first-ready.
     #[arg(long, value_enum, default_value = "reservation")]
     pub area: AreaArg,

@@ -21,6 +21,8 @@ pub struct Options<'a> {
     pub method: &'a str,
     pub seeds: Seeds,
     pub det_job: bool,
+    /// Realised durations and answers (and maybe the planner's sample) given, not drawn.
+    pub truth: Option<sim::Truth>,
     pub world: WorldConfig,
     pub json: bool,
 }
@@ -28,6 +30,10 @@ pub struct Options<'a> {
 /// `tandem simulate`: the arguments turned into [`Options`], then [`run`].
 pub fn command(args: SimulateArgs) -> Result<(), CliError> {
     let (set, tag) = task_set(&args.file, args.dist_seed)?;
+    let truth = match &args.truth {
+        Some(path) => Some(read_truth(path, &set)?),
+        None => None,
+    };
     let mut world = world_config(args.area, args.response);
     // Agents named "human" go first, as in the paper's code.
     world.priority = sim::methods::human_first(&set);
@@ -43,9 +49,18 @@ pub fn command(args: SimulateArgs) -> Result<(), CliError> {
             answer: args.answer_seed.unwrap_or(args.seed),
         },
         det_job: args.det_job,
+        truth,
         world,
         json: args.json,
     })
+}
+
+/// Reads and checks a truth file against the task set (exit 2 on any problem).
+pub fn read_truth(path: &Path, set: &TaskSet) -> Result<sim::Truth, CliError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::bad_input(format!("cannot read {origin}: {e}")))?;
+    sim::truth::parse(&text, &origin, set).map_err(|e| CliError::bad_input(e.to_string()))
 }
 
 /// The task set of a file, or of `case:N` drawn with `dist_seed`, and its stream tag.
@@ -65,13 +80,23 @@ pub fn task_set(file: &str, dist_seed: u64) -> Result<(TaskSet, u64), CliError> 
 
 pub fn run(opts: Options) -> Result<(), CliError> {
     let set = opts.set;
-    let scenario = Scenario::draw(
-        &set,
-        opts.tag,
-        opts.seeds,
-        opts.det_job,
-        opts.world.response,
-    );
+    let scenario = match &opts.truth {
+        Some(truth) => Scenario::with_truth(
+            &set,
+            opts.tag,
+            opts.seeds,
+            opts.det_job,
+            opts.world.response,
+            truth,
+        ),
+        None => Scenario::draw(
+            &set,
+            opts.tag,
+            opts.seeds,
+            opts.det_job,
+            opts.world.response,
+        ),
+    };
     let policy = methods::build(opts.method, &scenario, methods::Budget::default())
         .map_err(|e| CliError::bad_input(e.to_string()))?;
     let episode = sim::run(&scenario, policy, &opts.world).map_err(|e| CliError {

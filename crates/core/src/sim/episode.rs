@@ -8,6 +8,7 @@ use crate::scheduler::TaskTimes;
 use crate::task::{AgentIdx, TaskSet};
 
 use super::draws::{self, AgentDurations, Answers, Response, Seeds};
+use super::truth::Truth;
 use super::world::{AreaRule, SimWorld, WorldError};
 
 /// How the world behaves, apart from the seeds.
@@ -47,6 +48,9 @@ pub struct Scenario {
     pub det_job: bool,
     /// Names the streams (see [`draws::case_scenario`]).
     pub tag: u64,
+    /// The planner's one duration sample when it is given (a truth file's `planner.tasks`)
+    /// instead of drawn with the schedule seed.
+    pub planner: Option<AgentDurations>,
 }
 
 impl Scenario {
@@ -69,11 +73,53 @@ impl Scenario {
             seeds,
             det_job,
             tag,
+            planner: None,
         }
     }
 
-    /// The planner's duration samples for this episode (its schedule seed).
+    /// The episode `truth` gives: its durations and the human's answers instead of draws, and
+    /// its planner sample when it has one. Response times are still drawn with the answer seed.
+    pub fn with_truth(
+        set: &TaskSet,
+        tag: u64,
+        seeds: Seeds,
+        det_job: bool,
+        response: Response,
+        truth: &Truth,
+    ) -> Self {
+        let mut answers = draws::answers(
+            set,
+            response,
+            &mut draws::stream(draws::ANSWERS, tag, seeds.answer),
+        );
+        let human = set.agent_index("human");
+        for (t, rejects) in answers.rejects.iter_mut().enumerate() {
+            for (a, r) in rejects.iter_mut().enumerate() {
+                *r = Some(a) == human && truth.human_rejects[t];
+            }
+        }
+        let job = if det_job {
+            draws::deterministic_job(set, &answers)
+        } else {
+            set.clone()
+        };
+        Scenario {
+            job,
+            truth: truth.durations.clone(),
+            answers,
+            seeds,
+            det_job,
+            tag,
+            planner: truth.planner.clone(),
+        }
+    }
+
+    /// The planner's duration samples for this episode: the given sample, or a draw with the
+    /// schedule seed.
     pub fn planning_samples(&self) -> AgentDurations {
+        if let Some(given) = &self.planner {
+            return given.clone();
+        }
         draws::durations(
             &self.job,
             &mut draws::stream(draws::DURATIONS, self.tag, self.seeds.schedule),

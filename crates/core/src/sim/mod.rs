@@ -5,8 +5,10 @@
 pub mod draws;
 pub mod episode;
 pub mod methods;
+pub mod truth;
 pub mod world;
 
 pub use draws::{Response, Seeds};
 pub use episode::{Episode, Scenario, SimError, WorldConfig, run};
+pub use truth::{Truth, TruthError};
 pub use world::{AreaRule, SimWorld};

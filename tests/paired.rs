@@ -1,0 +1,171 @@
+//! Paired runs: `tandem simulate --truth` takes an episode's realised durations and answers
+//! from a file; a bad file is refused with the field, the value and the allowed range.
+
+use std::path::Path;
+use std::process::Command;
+
+use tandem::task;
+
+fn tandem(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn simulate_truth_prints_the_authors_makespan() {
+    let row = authors()
+        .into_iter()
+        .find(|r| r.method == "da" && r.case == 5 && !r.det_job)
+        .unwrap();
+    let (_, truth) = instance(&row);
+    let file = data().join(format!("case{}-d{}.toml", row.case, row.dist));
+    let out = tandem(&[
+        "simulate",
+        file.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--method",
+        "da",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["makespan"].as_f64(), Some(row.makespan));
+}
+
+/// A truth file for tasks/case4.toml with `edit` applied, and what `tandem simulate` says.
+fn bad_truth(edit: impl FnOnce(&mut serde_json::Value)) -> (i32, String) {
+    let set = task::load(Path::new("tasks/case4.toml")).unwrap();
+    let mut tasks = serde_json::Map::new();
+    for t in &set.tasks {
+        let mut e = serde_json::Map::new();
+        for o in &t.options {
+            e.insert(set.agents[o.agent].clone(), serde_json::json!([3, 4, 2]));
+        }
+        e.insert("human_rejects".into(), serde_json::json!(false));
+        tasks.insert(t.id.clone(), e.into());
+    }
+    let mut v = serde_json::json!({"version": 1, "tasks": tasks, "comment": "ignored"});
+    edit(&mut v);
+    let dir = std::env::temp_dir().join(format!("tandem-paired-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("t{}.json", rand_name(&v)));
+    std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = tandem(&[
+        "simulate",
+        "tasks/case4.toml",
+        "--truth",
+        path.to_str().unwrap(),
+        "--method",
+        "md",
+        "--json",
+    ]);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn rand_name(v: &serde_json::Value) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    v.to_string().hash(&mut h);
+    h.finish()
+}
+
+#[test]
+fn a_good_truth_file_runs_and_unknown_keys_are_ignored() {
+    let (code, err) = bad_truth(|v| {
+        v["tasks"]["t00"]["note"] = serde_json::json!("free text");
+        v["planner"] = serde_json::json!({"tasks": v["tasks"].clone(), "extra": 1});
+    });
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn bad_truth_files_name_the_field_and_exit_2() {
+    let cases: Vec<(Box<dyn FnOnce(&mut serde_json::Value)>, &str)> = vec![
+        (
+            Box::new(|v| v["version"] = 2.into()),
+            "version: is 2, must be 1",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t00"]["robot"] = serde_json::json!([3, -1, 2])),
+            "tasks.t00.robot[1]: is -1, allowed: a finite number of seconds in [0, 86400]",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t00"]["robot"] = serde_json::json!([3, 90000, 2])),
+            "tasks.t00.robot[1]: is 90000, allowed",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t00"]["robot"] = serde_json::json!([3, 4])),
+            "tasks.t00.robot: has 2 values, expected 3",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t00"]["robot"] = serde_json::json!([3, "4", 2])),
+            "tasks.t00.robot[1]: is \"4\", expected a number of seconds",
+        ),
+        (
+            Box::new(|v| {
+                v["tasks"].as_object_mut().unwrap().remove("t03");
+            }),
+            "tasks.t03: missing",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t99"] = serde_json::json!({})),
+            "tasks.t99: no task \"t99\" in the task file",
+        ),
+        (
+            // t01 is robot-only in case 4.
+            Box::new(|v| v["tasks"]["t01"]["human"] = serde_json::json!([1, 1, 1])),
+            "tasks.t01.human: the task does not allow this agent",
+        ),
+        (
+            Box::new(|v| {
+                v["tasks"]["t00"].as_object_mut().unwrap().remove("human");
+            }),
+            "tasks.t00.human: missing: the task allows this agent",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t01"]["human_rejects"] = true.into()),
+            "tasks.t01.human_rejects: is true, but the task does not allow an agent named human",
+        ),
+        (
+            Box::new(|v| v["tasks"]["t00"]["human_rejects"] = 1.into()),
+            "tasks.t00.human_rejects: is 1, expected true or false",
+        ),
+        (
+            Box::new(|v| v["planner"] = serde_json::json!({"tasks": {}})),
+            "planner.tasks.t00: missing",
+        ),
+    ];
+    for (edit, want) in cases {
+        let (code, err) = bad_truth(edit);
+        assert_eq!(code, 2, "{want}: {err}");
+        assert!(err.contains(want), "want {want:?} in {err:?}");
+    }
+}
+
+#[test]
+fn a_truth_file_that_is_not_json_gives_its_line() {
+    let dir = std::env::temp_dir().join(format!("tandem-paired-syntax-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("broken.json");
+    std::fs::write(&path, "{\"version\": 1,\n \"tasks\": {,}\n}").unwrap();
+    let out = tandem(&[
+        "simulate",
+        "tasks/case4.toml",
+        "--truth",
+        path.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("broken.json:2:"), "{err}");
+}
