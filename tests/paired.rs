@@ -1,10 +1,135 @@
-//! Paired runs: `tandem simulate --truth` takes an episode's realised durations and answers
-//! from a file; a bad file is refused with the field, the value and the allowed range.
+//! Paired runs against the CoBOS authors' code: their instances, their realised durations and
+//! answers, their planners' duration sample (tests/data/cobos, written by
+//! scripts/import-cobos.py; the README there names the commit of their code). Tandem's DA and
+//! MD must give their final makespans exactly, episode by episode.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use tandem::task;
+use tandem::sim::{self, Response, Scenario, Seeds, WorldConfig, methods};
+use tandem::task::{self, TaskSet};
+
+fn data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cobos")
+}
+
+/// One row of authors.csv.
+struct Row {
+    case: u32,
+    dist: u64,
+    schedule: u64,
+    sim: u64,
+    det_job: bool,
+    method: String,
+    makespan: f64,
+}
+
+fn authors() -> Vec<Row> {
+    let text = std::fs::read_to_string(data().join("authors.csv")).expect("authors.csv");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some(
+            "case,dist_seed,schedule_seed,sim_seed,det_job,method,final_makespan,initial_makespan,not_optimal"
+        )
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            Row {
+                case: f[0].parse().unwrap(),
+                dist: f[1].parse().unwrap(),
+                schedule: f[2].parse().unwrap(),
+                sim: f[3].parse().unwrap(),
+                det_job: f[4] == "true",
+                method: f[5].to_string(),
+                makespan: f[6].parse().unwrap(),
+            }
+        })
+        .collect()
+}
+
+fn instance(row: &Row) -> (TaskSet, PathBuf) {
+    let set = task::load(&data().join(format!("case{}-d{}.toml", row.case, row.dist))).unwrap();
+    let truth = data().join(format!(
+        "case{}-d{}-sim{}-sched{}.json",
+        row.case, row.dist, row.sim, row.schedule
+    ));
+    (set, truth)
+}
+
+fn run(set: &TaskSet, truth: &Path, method: &str, det_job: bool) -> f64 {
+    let text = std::fs::read_to_string(truth).unwrap();
+    let truth = sim::truth::parse(&text, &truth.display().to_string(), set).unwrap();
+    let scenario = Scenario::with_truth(
+        set,
+        0,
+        Seeds::paper(0, 0, 0),
+        det_job,
+        Response::Paper,
+        &truth,
+    );
+    let world = WorldConfig {
+        priority: methods::human_first(set),
+        ..WorldConfig::default()
+    };
+    let policy = methods::build(method, &scenario, methods::Budget::default()).unwrap();
+    sim::run(&scenario, policy, &world).unwrap().makespan
+}
+
+#[test]
+fn da_and_md_give_the_authors_makespans_exactly() {
+    let rows: Vec<Row> = authors()
+        .into_iter()
+        .filter(|r| r.method == "md" || r.method == "da")
+        .collect();
+    // Every case, two truths each, both det_job values, both methods.
+    assert_eq!(rows.len(), 8 * 2 * 2 * 2);
+    let mut differ = Vec::new();
+    for row in &rows {
+        let (set, truth) = instance(row);
+        let ours = run(&set, &truth, &row.method, row.det_job);
+        if ours != row.makespan {
+            differ.push(format!(
+                "case {} d{} sim {} sched {} det_job {} {}: ours {ours}, theirs {}",
+                row.case, row.dist, row.sim, row.schedule, row.det_job, row.method, row.makespan
+            ));
+        }
+    }
+    assert!(differ.is_empty(), "{}", differ.join("\n"));
+}
+
+#[test]
+fn the_planner_sample_of_a_truth_file_is_what_md_ranks_by() {
+    // The same world with the planner's sample dropped: MD ranks by a sample drawn with the
+    // schedule seed instead, and some episode must then end differently from the authors'.
+    let rows: Vec<Row> = authors().into_iter().filter(|r| r.method == "md").collect();
+    let mut changed = 0;
+    for row in &rows {
+        let (set, truth) = instance(row);
+        let text = std::fs::read_to_string(&truth).unwrap();
+        let mut t = sim::truth::parse(&text, "t", &set).unwrap();
+        assert!(t.planner.is_some());
+        t.planner = None;
+        let scenario = Scenario::with_truth(
+            &set,
+            0,
+            Seeds::paper(0, 0, 0),
+            row.det_job,
+            Response::Paper,
+            &t,
+        );
+        let world = WorldConfig {
+            priority: methods::human_first(&set),
+            ..WorldConfig::default()
+        };
+        let policy = methods::build("md", &scenario, methods::Budget::default()).unwrap();
+        if sim::run(&scenario, policy, &world).unwrap().makespan != row.makespan {
+            changed += 1;
+        }
+    }
+    assert!(changed > 0);
+}
 
 fn tandem(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tandem"))
