@@ -71,17 +71,45 @@ pub(super) fn external_arm(spec: &str, config: &TwinConfig) -> Result<Option<Ext
     )))
 }
 
+/// The Franka arm at `address`: a Panda or an FR3, as the robot's FCI version says. The model
+/// is printed, so that a run's log says which arm it drove. `TANDEM_FRANKA_REALTIME=ignore`
+/// runs the 1 kHz loop without a realtime kernel (a simulator, or trying things out); a real
+/// arm needs one.
 #[cfg(feature = "franka")]
 fn franka_arm(address: &str) -> Result<Box<dyn crate::robot::driver::ExternalArm>, CliError> {
+    use crate::robot::franka::{FrankaArm, FrankaOptions};
     if address.is_empty() {
         return Err(CliError::bad_input(
             "--arm franka:IP needs the robot's address",
         ));
     }
-    let arm = crate::robot::franka::FrankaArm::connect(address).map_err(|e| CliError {
+    let realtime = std::env::var("TANDEM_FRANKA_REALTIME").ok();
+    let require_realtime = match realtime.as_deref() {
+        None | Some("" | "require") => true,
+        Some("ignore") => false,
+        Some(other) => {
+            return Err(CliError::bad_input(format!(
+                "TANDEM_FRANKA_REALTIME={other}: expected require (the default) or ignore"
+            )));
+        }
+    };
+    let options = FrankaOptions {
+        require_realtime,
+        ..FrankaOptions::default()
+    };
+    let arm = FrankaArm::connect_with(address, options).map_err(|e| CliError {
         code: 1,
-        message: format!("the Panda at {address}: {e}"),
+        message: format!("--arm franka:{address}: {e}"),
     })?;
+    eprintln!(
+        "arm: a Franka {} (FCI version {}) at {address}; the twin mirrors it with our Panda's \
+         geometry",
+        arm.model(),
+        arm.model().fci_version()
+    );
+    if let Some(why) = arm.hand_error() {
+        eprintln!("arm: no hand: {why}");
+    }
     Ok(Box::new(arm))
 }
 

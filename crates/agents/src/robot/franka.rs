@@ -1,13 +1,19 @@
-//! The real Panda, through the franka-rs FCI client (cargo feature `franka`).
+//! The real arm, a Franka Emika Panda or a Franka Research 3, through the franka-rs FCI
+//! client (cargo feature `franka`).
 //!
-//! [`FrankaArm`] implements the [driver traits](crate::robot::driver) on a Franka Emika Panda
-//! (FCI version 5). One background thread owns the connection. It runs a joint position motion
+//! [`FrankaArm`] implements the [driver traits](crate::robot::driver) on either arm. It tells
+//! them apart by the version of the Franka Control Interface the robot speaks when it connects
+//! (5: the Panda, 10: the FR3; see [`ArmModel`]) and checks every trajectory against that
+//! arm's limits. One background thread owns the connection. It runs a joint position motion
 //! for as long as the arm is healthy, with the robot's own joint impedance controller tracking,
 //! and answers every 1 kHz robot state with the next position:
 //!
 //! * following a trajectory, the trajectory's sample for the current time, plus a blend that
 //!   takes up the small difference between the trajectory's start and the last command (see
-//!   [`FRANKA_START_TOLERANCE`]) so that position, velocity and acceleration stay continuous;
+//!   [`FRANKA_START_TOLERANCE`]) so that position, velocity and acceleration stay continuous.
+//!   The trajectory's clock advances by `s` cycles a cycle, `s` the [speed
+//!   scale](SpeedScaling) (1 unless speed and separation monitoring slows the arm), which
+//!   ramps to each new value at a bounded rate ([`SCALE_RATE`], [`SCALE_ACCELERATION`]);
 //! * after [`Stop::stop`], a jerk-limited brake (franka-rs's online trajectory generator) from
 //!   the last command to rest, then a hold there;
 //! * otherwise the last commanded position, held.
@@ -16,8 +22,10 @@
 //! period: the robot checks every command against a 1 ms step, so a lost packet delays the
 //! motion by a millisecond instead of doubling one step (franka-rs's `otg` documents the same
 //! rule). The commanded signal is not rate-limited; [`JointTrajectoryClient::follow`] rejects a
-//! trajectory whose velocities or accelerations exceed libfranka's Panda limits, and the robot
-//! itself aborts on anything else (jerk, collisions), which comes back as a [`Fault`].
+//! trajectory that leaves the arm's position ranges or exceeds libfranka's velocity or
+//! acceleration limits for that arm (on the FR3, the velocity limit near each end of a joint's
+//! range too, as the robot serves it), and the robot itself aborts on anything else (jerk,
+//! collisions), which comes back as a [`Fault`].
 //!
 //! A robot error or a lost link ends the motion: [`ArmMonitor::status`] reports the
 //! [`Fault`], [`JointTrajectoryClient::motion`] returns [`MotionStatus::Failed`], and the thread
@@ -36,20 +44,22 @@ use std::thread;
 use std::time::Duration;
 
 use franka::otg::{MultiOtg, OtgLimits};
-use franka::rate_limiting::fer;
+use franka::rate_limiting::{self, fer};
 use franka::realtime::{has_realtime_kernel, set_current_thread_to_highest_scheduler_priority};
 use franka::{
-    FciVersion, FrankaError, JointPositions, MoveControllerMode, RealtimeConfig, Robot,
-    RobotOptions, RobotState, VersionPolicy,
+    FciVersion, FrankaError, JointPositions, JointVelocityLimitsConfig, MoveControllerMode,
+    RealtimeConfig, Robot, RobotOptions, RobotState, VersionPolicy,
 };
 
+use crate::robot::ArmModel;
 use crate::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperCommand, GripperState,
     GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
-    MotionStatus, Stop,
+    MotionStatus, SpeedScaling, Stop,
 };
+use crate::robot::fr3::{self, VelocityEnvelope};
 use crate::robot::limits::FRANKA_START_TOLERANCE;
-use crate::robot::panda::{self, DOF, LIMITS};
+use crate::robot::panda::{self, DOF};
 
 /// The shortest blend from the last command onto a new trajectory, seconds.
 pub const BLEND_MIN: f64 = 0.1;
@@ -71,6 +81,16 @@ const RECOVERY_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// How long dropping a [`FrankaArm`] waits for its control thread to finish the motion.
 const SHUTDOWN_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// The fastest the speed scale changes, per second: from full speed to a hold in 1 s (plus the
+/// ramps of [`SCALE_ACCELERATION`]). Scaling the clock by `s(t)` adds `ṡ · q̇` to each joint's
+/// acceleration, `q̇` its planned velocity: at most 1.3 rad/s² on a motion planned at the
+/// skills' default half speed, and at most the joint's velocity limit in rad/s² at full speed.
+pub const SCALE_RATE: f64 = 1.0;
+
+/// The fastest `ṡ` changes, per second squared. It keeps the jerk that the change of rate adds
+/// (`s̈ · q̇`, at most 26 rad/s³ on the fastest FR3 joint) far below the limits.
+pub const SCALE_ACCELERATION: f64 = 5.0;
 
 /// How [`FrankaArm::connect_with`] connects.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,10 +128,11 @@ pub enum HandAddress {
     None,
 }
 
-/// The Franka Panda, driven over FCI. See the [module documentation](self).
+/// A Franka arm (Panda or FR3), driven over FCI. See the [module documentation](self).
 pub struct FrankaArm {
     address: String,
     names: Vec<String>,
+    limits: RobotLimits,
     shared: Arc<Mutex<Shared>>,
     commands: Sender<Command>,
     /// Signalled by the control thread when it ends.
@@ -123,6 +144,7 @@ impl fmt::Debug for FrankaArm {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("FrankaArm")
             .field("address", &self.address)
+            .field("model", &self.limits.model)
             .field("status", &self.status())
             .field("motion", &self.motion())
             .field("hand", &self.hand.link.as_ref().map(|_| "connected"))
@@ -131,15 +153,16 @@ impl fmt::Debug for FrankaArm {
 }
 
 impl FrankaArm {
-    /// Connects to the Panda at `address` (`host` or `host:port`, FCI's port 1337 by default)
+    /// Connects to the arm at `address` (`host` or `host:port`, FCI's port 1337 by default)
     /// with [`FrankaOptions::default`]: a 5 s timeout, realtime required, the hand on the
     /// robot's host.
     pub fn connect(address: &str) -> Result<FrankaArm, DriverError> {
         FrankaArm::connect_with(address, FrankaOptions::default())
     }
 
-    /// Connects to the Panda at `address`, starts the 1 kHz loop holding the current position,
-    /// and connects the hand if there is one.
+    /// Connects to the arm at `address`, learns which arm it is from the FCI version it speaks
+    /// (trying version 10 first, then 5, as libfranka does), starts the 1 kHz loop holding the
+    /// current position, and connects the hand if there is one.
     ///
     /// Returns once the loop runs or the robot refused to start a motion; in the second case
     /// [`ArmMonitor::status`] reports the fault (a pressed user stop, say) and
@@ -147,7 +170,7 @@ impl FrankaArm {
     ///
     /// # Errors
     /// [`DriverError::Connection`], naming `address`, when the robot does not answer within
-    /// the timeout, refuses the connection, speaks another FCI version than the Panda's, or
+    /// the timeout, refuses the connection, speaks an FCI version other than 5 and 10, or
     /// this machine cannot run the loop in real time and `require_realtime` is set. A hand that
     /// cannot be reached is not an error here: see [`FrankaArm::hand_error`].
     pub fn connect_with(address: &str, options: FrankaOptions) -> Result<FrankaArm, DriverError> {
@@ -175,14 +198,14 @@ impl FrankaArm {
                     "cannot start the control thread for {address}: {e}"
                 ))
             })?;
-        match ready.recv_timeout(options.connect_timeout) {
-            Ok(Ok(())) => {}
+        let limits = match ready.recv_timeout(options.connect_timeout) {
+            Ok(Ok(limits)) => limits,
             Ok(Err(e)) => return Err(e),
             // The thread goes on until its own connection attempt ends; it then finds nobody
             // waiting and drops the connection.
             Err(RecvTimeoutError::Timeout) => {
                 return Err(DriverError::Connection(format!(
-                    "no answer from the Panda at {address} within {:.1} s: check that the \
+                    "no answer from a Franka arm at {address} within {:.1} s: check that the \
                      control box is on, that this machine reaches {address} (ping it) and that \
                      the address is right",
                     options.connect_timeout.as_secs_f64()
@@ -190,10 +213,10 @@ impl FrankaArm {
             }
             Err(RecvTimeoutError::Disconnected) => {
                 return Err(DriverError::Connection(format!(
-                    "the control thread for the Panda at {address} ended while connecting"
+                    "the control thread for the arm at {address} ended while connecting"
                 )));
             }
-        }
+        };
         let hand = match &options.hand {
             HandAddress::None => Hand::absent("no hand was asked for (HandAddress::None)".into()),
             HandAddress::RobotHost => Hand::connect(host_of(address), options.connect_timeout),
@@ -202,6 +225,7 @@ impl FrankaArm {
         Ok(FrankaArm {
             address: address.to_string(),
             names: panda::joint_names().to_vec(),
+            limits,
             shared,
             commands,
             ended,
@@ -212,6 +236,11 @@ impl FrankaArm {
     /// The address this arm was connected with.
     pub fn address(&self) -> &str {
         &self.address
+    }
+
+    /// Which arm this is, by the FCI version it speaks.
+    pub fn model(&self) -> ArmModel {
+        self.limits.model
     }
 
     /// Why the last gripper command failed, or why there is no hand; `None` after a command
@@ -226,18 +255,21 @@ impl FrankaArm {
     fn send(&self, command: Command) -> Result<(), DriverError> {
         self.commands.send(command).map_err(|_| {
             DriverError::Connection(format!(
-                "the control thread for the Panda at {} has ended",
-                self.address
+                "the control thread for the {} at {} has ended",
+                self.limits.model, self.address
             ))
         })
     }
 }
 
 impl Drop for FrankaArm {
-    /// Brakes to rest, finishes the motion and waits a little for the thread to end.
+    /// Brakes to rest, finishes the motion and waits a little for the thread to end. With the
+    /// link lost there is no motion to finish: the thread ends by itself once its last read
+    /// times out, and dropping does not wait for that.
     fn drop(&mut self) {
         self.hand.run.store(false, Ordering::Relaxed);
-        if self.commands.send(Command::Shutdown).is_ok() {
+        let lost = matches!(lock(&self.shared).fault, Some(Fault::CommunicationLost(_)));
+        if self.commands.send(Command::Shutdown).is_ok() && !lost {
             let _ = self.ended.recv_timeout(SHUTDOWN_TIMEOUT);
         }
     }
@@ -258,12 +290,13 @@ impl JointTrajectoryClient for FrankaArm {
     ///
     /// # Errors
     /// [`DriverError::BadTrajectory`] if it fails [`JointTrajectory::check`], if its first
-    /// sample is more than [`FRANKA_START_TOLERANCE`] from the measured position, or if it leaves the
-    /// joint position limits or exceeds libfranka's Panda velocity or acceleration limits;
+    /// sample is more than [`FRANKA_START_TOLERANCE`] from the measured position, or if it
+    /// leaves the arm's joint position limits or exceeds libfranka's velocity or acceleration
+    /// limits for the arm (on the FR3, the velocity envelope near the ends of the ranges too);
     /// [`DriverError::Faulted`] while a fault stands.
     fn follow(&mut self, trajectory: JointTrajectory) -> Result<(), DriverError> {
         trajectory.check()?;
-        check_limits(&trajectory)?;
+        check_limits(&trajectory, &self.limits)?;
         let mut shared = lock(&self.shared);
         if let Some(fault) = &shared.fault {
             return Err(DriverError::Faulted(fault.clone()));
@@ -318,7 +351,8 @@ impl Stop for FrankaArm {
         match answer.recv_timeout(RECOVERY_TIMEOUT) {
             Ok(result) => result,
             Err(_) => Err(DriverError::Connection(format!(
-                "the Panda at {} did not finish recovering within {} s",
+                "the {} at {} did not finish recovering within {} s",
+                self.limits.model,
                 self.address,
                 RECOVERY_TIMEOUT.as_secs()
             ))),
@@ -326,7 +360,33 @@ impl Stop for FrankaArm {
     }
 }
 
-/// The twin mirrors the real Panda; its state arrives on the control thread.
+impl SpeedScaling for FrankaArm {
+    /// Plays the current and later trajectories at `scale` (clamped into [0, 1]) of their
+    /// planned speed from now on. The control thread ramps the scale there at most
+    /// [`SCALE_RATE`] per second, so the arm reaches a hold (`scale` 0) about a second after
+    /// the call from full speed, on its planned path. A stop, a fault or a recovery leaves the
+    /// scale as it is.
+    fn set_speed_scale(&mut self, scale: f64) {
+        // A scale that is not a number cannot be played; holding is the safe reading of it.
+        let scale = if scale.is_nan() {
+            0.0
+        } else {
+            scale.clamp(0.0, 1.0)
+        };
+        let mut shared = lock(&self.shared);
+        if shared.scale != scale {
+            shared.scale = scale;
+            let _ = self.send(Command::Scale(scale));
+        }
+    }
+
+    /// The scale last asked for (the arm may still be ramping towards it).
+    fn speed_scale(&self) -> f64 {
+        lock(&self.shared).scale
+    }
+}
+
+/// The twin mirrors the real arm; its state arrives on the control thread.
 impl crate::robot::driver::ExternalArm for FrankaArm {}
 
 impl ArmMonitor for FrankaArm {
@@ -399,6 +459,8 @@ struct Shared {
     fault: Option<Fault>,
     /// A stop is still braking.
     braking: bool,
+    /// The speed scale last asked for.
+    scale: f64,
 }
 
 impl Default for Shared {
@@ -409,6 +471,7 @@ impl Default for Shared {
             motion: MotionStatus::Idle,
             fault: None,
             braking: false,
+            scale: 1.0,
         }
     }
 }
@@ -421,6 +484,7 @@ enum Command {
     Stop {
         id: u64,
     },
+    Scale(f64),
     Recover {
         reply: Sender<Result<(), DriverError>>,
     },
@@ -505,7 +569,8 @@ fn connection_error(address: &str, error: &FrankaError) -> DriverError {
     let hint = match error {
         FrankaError::IncompatibleVersion { server_version, .. } => format!(
             "the robot there speaks FCI version {server_version}; FrankaArm drives the Panda \
-             (FCI version 5): check the address, or use a driver for that robot"
+             (FCI version 5) and the FR3 (FCI version 10): check the address, or update the \
+             robot's system image to one that speaks either"
         ),
         FrankaError::Realtime(_) => "run on a PREEMPT_RT kernel with realtime privileges, or set \
                                      FrankaOptions::require_realtime to false"
@@ -517,7 +582,7 @@ fn connection_error(address: &str, error: &FrankaError) -> DriverError {
         ),
     };
     DriverError::Connection(format!(
-        "cannot use the Panda at {address}: {error} ({hint})"
+        "cannot use the Franka arm at {address}: {error} ({hint})"
     ))
 }
 
@@ -528,15 +593,22 @@ fn control_thread(
     require_realtime: bool,
     shared: &Mutex<Shared>,
     commands: &Receiver<Command>,
-    ready: Sender<Result<(), DriverError>>,
+    ready: Sender<Result<RobotLimits, DriverError>>,
 ) {
     // franka-rs checks the realtime requirements before it connects; asking it to ignore them
     // and checking them ourselves afterwards makes a wrong address the first thing reported.
-    // (Its constructor still raises this thread's priority when it can.)
-    let options = RobotOptions::new(RealtimeConfig::Ignore)
-        .with_version(VersionPolicy::Exact(FciVersion::V5));
+    // (Its constructor still raises this thread's priority when it can.) `Auto` tries FCI
+    // version 10 (the FR3) and then 5 (the Panda), so the version tells the arm.
+    let options = RobotOptions::new(RealtimeConfig::Ignore).with_version(VersionPolicy::Auto);
     let robot = match Robot::with_options(address, options) {
         Ok(robot) => robot,
+        Err(e) => {
+            let _ = ready.send(Err(connection_error(address, &e)));
+            return;
+        }
+    };
+    let limits = match RobotLimits::of(&robot) {
+        Ok(limits) => limits,
         Err(e) => {
             let _ = ready.send(Err(connection_error(address, &e)));
             return;
@@ -562,18 +634,26 @@ fn control_thread(
     }
     let mut ready = Some(ready);
     let mut reply = None;
+    // The speed scale outlives a motion: a recovery resumes at the scale last asked for.
+    let mut scale = 1.0;
     loop {
-        match run_motion(&robot, shared, commands, &mut ready, reply.take()) {
+        let session = Session {
+            robot: &robot,
+            limits: &limits,
+            shared,
+            commands,
+        };
+        match session.run_motion(&mut ready, reply.take(), &mut scale) {
             SessionEnd::Shutdown => return,
             SessionEnd::Fault(fault) => set_fault(shared, fault),
         }
         // `connect` returns once the first motion runs or has failed to start.
         if let Some(ready) = ready.take()
-            && ready.send(Ok(())).is_err()
+            && ready.send(Ok(limits)).is_err()
         {
             return;
         }
-        match wait_for_recovery(&robot, shared, commands) {
+        match session.wait_for_recovery(&mut scale) {
             Some(next) => reply = Some(next),
             None => return,
         }
@@ -585,110 +665,139 @@ enum SessionEnd {
     Fault(Fault),
 }
 
-/// One joint position motion, from its start to a fault or a shutdown. `ready` and `reply`
-/// are answered once it runs (or failed to start).
-fn run_motion(
-    robot: &Robot,
-    shared: &Mutex<Shared>,
-    commands: &Receiver<Command>,
-    ready: &mut Option<Sender<Result<(), DriverError>>>,
-    reply: Option<Sender<Result<(), DriverError>>>,
-) -> SessionEnd {
-    let fail = |reply: Option<Sender<Result<(), DriverError>>>, fault: Fault| {
-        if let Some(reply) = reply {
-            let _ = reply.send(Err(DriverError::Faulted(fault.clone())));
-        }
-        SessionEnd::Fault(fault)
-    };
-    let mut control = match robot.start_joint_position_control(MoveControllerMode::JointImpedance) {
-        Ok(control) => control,
-        Err(e) => return fail(reply, fault_of(e)),
-    };
-    let first = match control.read_once() {
-        Ok((state, _period)) => state,
-        Err(e) => return fail(reply, fault_of(e)),
-    };
-    publish(shared, &first);
-    // Hold the position the motion started from.
-    let mut generator = Generator::new(first.q_d);
-    if let Err(e) = control.write_once(&JointPositions::new(generator.q), None) {
-        return fail(reply, fault_of(e));
-    }
-    if let Some(reply) = reply {
-        {
-            let mut s = lock(shared);
-            s.fault = None;
-            s.motion = MotionStatus::Idle;
-            s.braking = false;
-        }
-        let _ = reply.send(Ok(()));
-    }
-    if let Some(ready) = ready.take()
-        && ready.send(Ok(())).is_err()
-    {
-        // `connect` gave up waiting: end the motion just started.
-        generator.shut_down();
-    }
-    loop {
-        let state = match control.read_once() {
-            Ok((state, _period)) => state,
-            Err(e) => return fail(None, fault_of(e)),
-        };
-        publish(shared, &state);
-        loop {
-            match commands.try_recv() {
-                Ok(Command::Follow { id, trajectory }) => generator.follow(id, trajectory),
-                Ok(Command::Stop { id }) => generator.brake(Some(id)),
-                Ok(Command::Recover { reply }) => {
-                    let _ = reply.send(Ok(()));
-                }
-                Ok(Command::Shutdown) | Err(TryRecvError::Disconnected) => generator.shut_down(),
-                Err(TryRecvError::Empty) => break,
-            }
-        }
-        let (q, event) = generator.step();
-        if let Some(event) = event {
-            report(shared, event);
-        }
-        let mut command = JointPositions::new(q);
-        command.motion_finished = generator.finished();
-        if let Err(e) = control.write_once(&command, None) {
-            return fail(None, fault_of(e));
-        }
-        if command.motion_finished {
-            return SessionEnd::Shutdown;
-        }
-    }
+/// What the 1 kHz thread works with between motions.
+struct Session<'a> {
+    robot: &'a Robot,
+    limits: &'a RobotLimits,
+    shared: &'a Mutex<Shared>,
+    commands: &'a Receiver<Command>,
 }
 
-/// Reads the robot's state while faulted, until a recovery succeeds (returning the caller to
-/// answer once the new motion runs) or the arm is dropped (`None`).
-fn wait_for_recovery(
-    robot: &Robot,
-    shared: &Mutex<Shared>,
-    commands: &Receiver<Command>,
-) -> Option<Sender<Result<(), DriverError>>> {
-    loop {
-        match robot.read_once() {
-            Ok(state) => publish(shared, &state),
-            // The state stream times out after a second; the fault already stands.
-            Err(_) => thread::sleep(Duration::from_millis(10)),
+impl Session<'_> {
+    /// One joint position motion, from its start to a fault or a shutdown. `ready` and `reply`
+    /// are answered once it runs (or failed to start).
+    fn run_motion(
+        &self,
+        ready: &mut Option<Sender<Result<RobotLimits, DriverError>>>,
+        reply: Option<Sender<Result<(), DriverError>>>,
+        scale: &mut f64,
+    ) -> SessionEnd {
+        let Session {
+            robot,
+            limits,
+            shared,
+            commands,
+        } = *self;
+        // The fault is published here, before the motion's handle is dropped: dropping it ends
+        // the motion over TCP, which on a dead link waits for its own timeout.
+        let fail = |reply: Option<Sender<Result<(), DriverError>>>, fault: Fault| {
+            set_fault(shared, fault.clone());
+            if let Some(reply) = reply {
+                let _ = reply.send(Err(DriverError::Faulted(fault.clone())));
+            }
+            SessionEnd::Fault(fault)
+        };
+        let mut control =
+            match robot.start_joint_position_control(MoveControllerMode::JointImpedance) {
+                Ok(control) => control,
+                Err(e) => return fail(reply, fault_of(e)),
+            };
+        let first = match control.read_once() {
+            Ok((state, _period)) => state,
+            Err(e) => return fail(reply, fault_of(e)),
+        };
+        publish(shared, &first);
+        // Hold the position the motion started from.
+        let mut generator = Generator::new(first.q_d, limits);
+        generator.set_scale(*scale);
+        if let Err(e) = control.write_once(&JointPositions::new(generator.q), None) {
+            return fail(reply, fault_of(e));
+        }
+        if let Some(reply) = reply {
+            {
+                let mut s = lock(shared);
+                s.fault = None;
+                s.motion = MotionStatus::Idle;
+                s.braking = false;
+            }
+            let _ = reply.send(Ok(()));
+        }
+        if let Some(ready) = ready.take()
+            && ready.send(Ok(*limits)).is_err()
+        {
+            // `connect` gave up waiting: end the motion just started.
+            generator.shut_down();
         }
         loop {
-            match commands.try_recv() {
-                Ok(Command::Recover { reply }) => match robot.automatic_error_recovery() {
-                    Ok(()) => return Some(reply),
-                    Err(e) => {
-                        let fault = fault_of(e);
-                        set_fault(shared, fault.clone());
-                        let _ = reply.send(Err(DriverError::Faulted(fault)));
+            let state = match control.read_once() {
+                Ok((state, _period)) => state,
+                Err(e) => return fail(None, fault_of(e)),
+            };
+            publish(shared, &state);
+            loop {
+                match commands.try_recv() {
+                    Ok(Command::Follow { id, trajectory }) => generator.follow(id, trajectory),
+                    Ok(Command::Stop { id }) => generator.brake(Some(id)),
+                    Ok(Command::Scale(s)) => {
+                        *scale = s;
+                        generator.set_scale(s);
                     }
-                },
-                // `follow` and `stop` refuse while faulted; one sent just before the fault is
-                // moot.
-                Ok(Command::Follow { .. } | Command::Stop { .. }) => {}
-                Ok(Command::Shutdown) | Err(TryRecvError::Disconnected) => return None,
-                Err(TryRecvError::Empty) => break,
+                    Ok(Command::Recover { reply }) => {
+                        let _ = reply.send(Ok(()));
+                    }
+                    Ok(Command::Shutdown) | Err(TryRecvError::Disconnected) => {
+                        generator.shut_down()
+                    }
+                    Err(TryRecvError::Empty) => break,
+                }
+            }
+            let (q, event) = generator.step();
+            if let Some(event) = event {
+                report(shared, event);
+            }
+            let mut command = JointPositions::new(q);
+            command.motion_finished = generator.finished();
+            if let Err(e) = control.write_once(&command, None) {
+                return fail(None, fault_of(e));
+            }
+            if command.motion_finished {
+                return SessionEnd::Shutdown;
+            }
+        }
+    }
+
+    /// Reads the robot's state while faulted, until a recovery succeeds (returning the caller to
+    /// answer once the new motion runs) or the arm is dropped (`None`).
+    fn wait_for_recovery(&self, scale: &mut f64) -> Option<Sender<Result<(), DriverError>>> {
+        let Session {
+            robot,
+            shared,
+            commands,
+            ..
+        } = *self;
+        loop {
+            match robot.read_once() {
+                Ok(state) => publish(shared, &state),
+                // The state stream times out after a second; the fault already stands.
+                Err(_) => thread::sleep(Duration::from_millis(10)),
+            }
+            loop {
+                match commands.try_recv() {
+                    Ok(Command::Recover { reply }) => match robot.automatic_error_recovery() {
+                        Ok(()) => return Some(reply),
+                        Err(e) => {
+                            let fault = fault_of(e);
+                            set_fault(shared, fault.clone());
+                            let _ = reply.send(Err(DriverError::Faulted(fault)));
+                        }
+                    },
+                    // `follow` and `stop` refuse while faulted; one sent just before the fault is
+                    // moot.
+                    Ok(Command::Follow { .. } | Command::Stop { .. }) => {}
+                    Ok(Command::Scale(s)) => *scale = s,
+                    Ok(Command::Shutdown) | Err(TryRecvError::Disconnected) => return None,
+                    Err(TryRecvError::Empty) => break,
+                }
             }
         }
     }
@@ -720,6 +829,11 @@ struct Generator {
     ddq: [f64; DOF],
     mode: Mode,
     shutting_down: bool,
+    limits: RobotLimits,
+    /// The speed scale now, the one it ramps to, and its rate of change (1/s).
+    scale: f64,
+    scale_target: f64,
+    scale_rate: f64,
 }
 
 #[derive(Debug)]
@@ -728,37 +842,108 @@ enum Mode {
     Follow {
         id: u64,
         trajectory: JointTrajectory,
-        cycles: u64,
+        /// How far along the trajectory the command is, in the trajectory's own time (s).
+        t: f64,
         blend: Blend,
     },
     Brake {
         id: Option<u64>,
         otg: MultiOtg<DOF>,
+        /// A trajectory to follow from the rest the brake reaches.
+        pending: Option<(u64, JointTrajectory)>,
     },
 }
 
 impl Generator {
-    fn new(q: [f64; DOF]) -> Self {
+    fn new(q: [f64; DOF], limits: &RobotLimits) -> Self {
         Generator {
             q,
             dq: [0.0; DOF],
             ddq: [0.0; DOF],
             mode: Mode::Hold,
             shutting_down: false,
+            limits: *limits,
+            scale: 1.0,
+            scale_target: 1.0,
+            scale_rate: 0.0,
         }
+    }
+
+    /// Ramps the speed scale to `scale` ∈ [0, 1] from the next cycle on.
+    fn set_scale(&mut self, scale: f64) {
+        self.scale_target = scale.clamp(0.0, 1.0);
+    }
+
+    /// One cycle of the scale's ramp: its rate moves towards the rate that still arrives on
+    /// the target without overshoot, by at most [`SCALE_ACCELERATION`] · cycle, and stays
+    /// within ±[`SCALE_RATE`].
+    fn advance_scale(&mut self) {
+        let gap = self.scale_target - self.scale;
+        let step = SCALE_ACCELERATION * CYCLE;
+        if gap.abs() <= step * CYCLE && self.scale_rate.abs() <= step {
+            self.scale = self.scale_target;
+            self.scale_rate = 0.0;
+            return;
+        }
+        let wanted = (2.0 * SCALE_ACCELERATION * gap.abs())
+            .sqrt()
+            .min(SCALE_RATE)
+            * gap.signum();
+        self.scale_rate += (wanted - self.scale_rate).clamp(-step, step);
+        self.scale = (self.scale + self.scale_rate * CYCLE).clamp(0.0, 1.0);
     }
 
     fn follow(&mut self, id: u64, trajectory: JointTrajectory) {
         if self.shutting_down {
             return;
         }
-        let blend = Blend::onto(&trajectory, self.q, self.dq, self.ddq);
+        // A brake runs in real time, and the blend on the trajectory's clock, which runs
+        // slower: below full speed a new trajectory starts from the brake's rest instead.
+        if self.scale < 1.0
+            && let Mode::Brake { pending, .. } = &mut self.mode
+        {
+            *pending = Some((id, trajectory));
+            return;
+        }
+        let (dq, ddq) = self.clock_rates();
+        let blend = Blend::onto(&trajectory, self.q, dq, ddq);
         self.mode = Mode::Follow {
             id,
             trajectory,
-            cycles: 0,
+            t: 0.0,
             blend,
         };
+    }
+
+    /// The command's velocity and acceleration on the trajectory's clock, which the blend onto
+    /// a new trajectory takes up. At full speed that clock is real time and they are the
+    /// command's finite differences; below it, those of the motion under way sampled a cycle of
+    /// its own time apart (the finite differences in real time would carry the scale's changes,
+    /// which the new motion does not continue).
+    fn clock_rates(&self) -> ([f64; DOF], [f64; DOF]) {
+        match &self.mode {
+            Mode::Follow {
+                trajectory,
+                t,
+                blend,
+                ..
+            } if self.scale < 1.0 => {
+                let at = |t: f64| {
+                    let t = t.max(0.0);
+                    let mut q = sample(trajectory, t);
+                    let offset = blend.at(t);
+                    for j in 0..DOF {
+                        q[j] += offset[j];
+                    }
+                    q
+                };
+                let (q0, q1, q2) = (at(*t), at(*t - CYCLE), at(*t - 2.0 * CYCLE));
+                let dq = std::array::from_fn(|j| (q0[j] - q1[j]) / CYCLE);
+                let ddq = std::array::from_fn(|j| (q0[j] - 2.0 * q1[j] + q2[j]) / (CYCLE * CYCLE));
+                (dq, ddq)
+            }
+            _ => (self.dq, self.ddq),
+        }
     }
 
     fn brake(&mut self, id: Option<u64>) {
@@ -766,9 +951,9 @@ impl Generator {
             return;
         }
         let limits: [OtgLimits; DOF] = std::array::from_fn(|j| OtgLimits {
-            max_velocity: fer::MAX_JOINT_VELOCITY[j],
-            max_acceleration: fer::MAX_JOINT_ACCELERATION[j],
-            max_jerk: fer::MAX_JOINT_JERK[j] * BRAKE_JERK_SHARE,
+            max_velocity: self.limits.velocity[j],
+            max_acceleration: self.limits.acceleration[j],
+            max_jerk: self.limits.jerk[j] * BRAKE_JERK_SHARE,
         });
         // Where a constant braking acceleration would stop; the generator plans a smooth path
         // to rest there (and back, if it overshoots).
@@ -781,7 +966,13 @@ impl Generator {
             Ok(otg)
         });
         match otg {
-            Ok(otg) => self.mode = Mode::Brake { id, otg },
+            Ok(otg) => {
+                self.mode = Mode::Brake {
+                    id,
+                    otg,
+                    pending: None,
+                }
+            }
             // Only non-finite numbers are refused, and the command is always finite (it was
             // written to the robot, which checks that); hold as the last resort.
             Err(_) => self.mode = Mode::Hold,
@@ -803,16 +994,19 @@ impl Generator {
     /// The next command, one cycle on.
     fn step(&mut self) -> ([f64; DOF], Option<Event>) {
         let mut event = None;
+        let mut next = None;
+        self.advance_scale();
+        let scale = self.scale;
         let q = match &mut self.mode {
             Mode::Hold => self.q,
             Mode::Follow {
                 id,
                 trajectory,
-                cycles,
+                t: clock,
                 blend,
             } => {
-                *cycles += 1;
-                let t = *cycles as f64 * CYCLE;
+                *clock += scale * CYCLE;
+                let t = *clock;
                 let end = trajectory.duration().max(blend.duration);
                 if t >= end - CYCLE / 2.0 {
                     // The blend is over by now, so this is the trajectory's end exactly.
@@ -834,7 +1028,7 @@ impl Generator {
                     q
                 }
             }
-            Mode::Brake { id, otg } => {
+            Mode::Brake { id, otg, pending } => {
                 let q = otg.step(CYCLE);
                 let at_rest = otg
                     .axes()
@@ -842,6 +1036,7 @@ impl Generator {
                     .all(|axis| axis.position() == axis.target() && axis.velocity() == 0.0);
                 if at_rest {
                     event = id.map(|id| Event::Braked { id });
+                    next = pending.take();
                     self.mode = Mode::Hold;
                 }
                 q
@@ -853,6 +1048,9 @@ impl Generator {
             self.dq[j] = dq;
         }
         self.q = q;
+        if let Some((id, trajectory)) = next {
+            self.follow(id, trajectory);
+        }
         (q, event)
     }
 }
@@ -947,32 +1145,110 @@ fn check_start(trajectory: &JointTrajectory, measured: &[f64; DOF]) -> Result<()
     Ok(())
 }
 
-/// Positions within the joint limits, and the velocity and acceleration of the position
-/// samples, as the robot will see them at 1 kHz, within libfranka's Panda limits (which keep a
-/// margin below the datasheet's for lost packets). The end is checked as followed by a hold.
-fn check_limits(trajectory: &JointTrajectory) -> Result<(), DriverError> {
+/// The limits of the connected arm, as `follow` checks trajectories against them and the brake
+/// plans within them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct RobotLimits {
+    model: ArmModel,
+    /// libfranka's velocity, acceleration and jerk limits for the arm: the published figures
+    /// less its margins (on the Panda, for three lost packets; on both, 0.001).
+    velocity: [f64; DOF],
+    acceleration: [f64; DOF],
+    jerk: [f64; DOF],
+    /// The FR3's velocity limits near the ends of its ranges; `None` on the Panda.
+    envelope: Option<[VelocityEnvelope; DOF]>,
+}
+
+impl RobotLimits {
+    fn of_model(model: ArmModel, envelope: Option<[VelocityEnvelope; DOF]>) -> RobotLimits {
+        match model {
+            ArmModel::Panda => RobotLimits {
+                model,
+                velocity: fer::MAX_JOINT_VELOCITY,
+                acceleration: fer::MAX_JOINT_ACCELERATION,
+                jerk: fer::MAX_JOINT_JERK,
+                envelope: None,
+            },
+            ArmModel::Fr3 => RobotLimits {
+                model,
+                velocity: fr3::LIMITS.map(|l| l.qd - rate_limiting::LIMIT_EPS),
+                acceleration: rate_limiting::MAX_JOINT_ACCELERATION,
+                jerk: rate_limiting::MAX_JOINT_JERK,
+                envelope: Some(envelope.unwrap_or(fr3::VELOCITY_ENVELOPE)),
+            },
+        }
+    }
+
+    /// The connected robot's: the model by the FCI version it speaks and, on an FR3, the
+    /// velocity envelope from the URDF it serves.
+    fn of(robot: &Robot) -> Result<RobotLimits, FrankaError> {
+        match robot.fci_version() {
+            FciVersion::V5 => Ok(RobotLimits::of_model(ArmModel::Panda, None)),
+            FciVersion::V10 => {
+                let config = JointVelocityLimitsConfig::from_urdf(&robot.robot_model()?)?;
+                let envelope = config.joint_params().map(|p| VelocityEnvelope {
+                    max_velocity: p.max_velocity,
+                    offset: p.velocity_offset,
+                    deceleration: p.deceleration_limit,
+                    lower: p.lower_position_limit,
+                    upper: p.upper_position_limit,
+                });
+                Ok(RobotLimits::of_model(ArmModel::Fr3, Some(envelope)))
+            }
+        }
+    }
+
+    /// The (lower, upper) velocity bound of joint `j` at `q` (rad/s).
+    fn velocity_bounds(&self, j: usize, q: f64) -> (f64, f64) {
+        let flat = self.velocity[j];
+        match &self.envelope {
+            None => (-flat, flat),
+            Some(envelope) => {
+                let (lower, upper) = envelope[j].bounds(q);
+                let eps = rate_limiting::LIMIT_EPS;
+                ((lower + eps).max(-flat), (upper - eps).min(flat))
+            }
+        }
+    }
+}
+
+/// Positions within the arm's joint limits, and the velocity and acceleration of the position
+/// samples, as the robot will see them at 1 kHz, within libfranka's limits for the arm (which
+/// keep a margin below the datasheet's) and, on the FR3, within its velocity envelope at both
+/// ends of every segment (the envelope is monotonic, so the ends bound the segment). The end is
+/// checked as followed by a hold.
+fn check_limits(trajectory: &JointTrajectory, limits: &RobotLimits) -> Result<(), DriverError> {
     // A sample period longer than the cycle puts a whole change of velocity into one cycle.
     let dt_acc = trajectory.dt.min(CYCLE);
     let n = trajectory.q.len();
+    let ranges = limits.model.limits();
     for (k, q) in trajectory.q.iter().enumerate() {
         for j in 0..DOF {
-            let limit = &LIMITS[j];
-            if !(limit.q_min..=limit.q_max).contains(&q[j]) {
+            let range = &ranges[j];
+            if !(range.q_min..=range.q_max).contains(&q[j]) {
                 return Err(DriverError::BadTrajectory(format!(
-                    "sample {k}: joint {} at {:.4} rad is outside [{}, {}]",
+                    "sample {k}: joint {} at {:.4} rad is outside the {}'s [{}, {}]",
                     j + 1,
                     q[j],
-                    limit.q_min,
-                    limit.q_max
+                    limits.model,
+                    range.q_min,
+                    range.q_max
                 )));
             }
             // Towards the next sample; after the last one the arm holds (velocity 0).
             let v = segment_velocity(trajectory, k, j);
-            if v.abs() > fer::MAX_JOINT_VELOCITY[j] {
+            let next = trajectory.q.get(k + 1).map_or(q[j], |s| s[j]);
+            let (low_here, high_here) = limits.velocity_bounds(j, q[j]);
+            let (low_next, high_next) = limits.velocity_bounds(j, next);
+            let (low, high) = (low_here.max(low_next), high_here.min(high_next));
+            if v < low || v > high {
+                let bound = if v > high { high } else { low };
                 return Err(DriverError::BadTrajectory(format!(
-                    "sample {k}: joint {} moves at {v:.3} rad/s, over {:.3}",
+                    "sample {k}: joint {} moves at {v:.3} rad/s at {:.4} rad, past the {}'s \
+                     {bound:.3}",
                     j + 1,
-                    fer::MAX_JOINT_VELOCITY[j]
+                    q[j],
+                    limits.model
                 )));
             }
             // Not at the start, which the blend makes continuous.
@@ -980,16 +1256,17 @@ fn check_limits(trajectory: &JointTrajectory) -> Result<(), DriverError> {
                 continue;
             }
             let a = (v - segment_velocity(trajectory, k - 1, j)) / dt_acc;
-            if a.abs() > fer::MAX_JOINT_ACCELERATION[j] {
+            let a_max = limits.acceleration[j];
+            if a.abs() > a_max {
                 let at = if k + 1 == n {
                     "at its end (a trajectory must end at rest)".to_string()
                 } else {
                     format!("at sample {k}")
                 };
                 return Err(DriverError::BadTrajectory(format!(
-                    "joint {} accelerates at {a:.2} rad/s² {at}, over {:.2}",
+                    "joint {} accelerates at {a:.2} rad/s² {at}, over the {}'s {a_max:.2}",
                     j + 1,
-                    fer::MAX_JOINT_ACCELERATION[j]
+                    limits.model
                 )));
             }
         }
@@ -1166,6 +1443,14 @@ mod tests {
     use super::*;
     use crate::robot::panda::Q_READY;
 
+    fn panda() -> RobotLimits {
+        RobotLimits::of_model(ArmModel::Panda, None)
+    }
+
+    fn fr3() -> RobotLimits {
+        RobotLimits::of_model(ArmModel::Fr3, None)
+    }
+
     /// A smooth (minimum-jerk) move of `delta` on joint `j` over `seconds`, at 1 kHz.
     fn move_joint(from: [f64; DOF], j: usize, delta: f64, seconds: f64) -> JointTrajectory {
         let n = (seconds / CYCLE).round() as usize;
@@ -1223,30 +1508,29 @@ mod tests {
         out
     }
 
-    /// Within libfranka's limits, up to the rounding of finite differences (the brake runs at
-    /// its acceleration limit, which libfranka's own margin keeps 0.001 below the robot's).
+    /// Within libfranka's Panda limits, up to the rounding of finite differences (the brake
+    /// runs at its acceleration limit, which libfranka's own margin keeps 0.001 below the
+    /// robot's).
     fn within_limits(commands: &[[f64; DOF]]) {
+        within(commands, &panda());
+    }
+
+    fn within(commands: &[[f64; DOF]], limits: &RobotLimits) {
         let slack = 1.0 + 1e-9;
         for (j, [v, a, jerk]) in rates(commands).into_iter().enumerate() {
+            assert!(v <= limits.velocity[j] * slack, "joint {j}: velocity {v}");
             assert!(
-                v <= fer::MAX_JOINT_VELOCITY[j] * slack,
-                "joint {j}: velocity {v}"
-            );
-            assert!(
-                a <= fer::MAX_JOINT_ACCELERATION[j] * slack,
+                a <= limits.acceleration[j] * slack,
                 "joint {j}: acceleration {a}"
             );
-            assert!(
-                jerk <= fer::MAX_JOINT_JERK[j] * slack,
-                "joint {j}: jerk {jerk}"
-            );
+            assert!(jerk <= limits.jerk[j] * slack, "joint {j}: jerk {jerk}");
         }
     }
 
     #[test]
     fn follows_a_trajectory_exactly_and_reports_done() {
         let traj = move_joint(Q_READY, 6, 0.05, 1.0);
-        let mut g = Generator::new(Q_READY);
+        let mut g = Generator::new(Q_READY, &panda());
         g.follow(7, traj.clone());
         let (commands, events) = run(&mut g, 5000);
         assert_eq!(events, vec![Event::Done { id: 7 }]);
@@ -1267,7 +1551,7 @@ mod tests {
         start[1] += FRANKA_START_TOLERANCE;
         start[6] -= FRANKA_START_TOLERANCE;
         let traj = move_joint(start, 3, -0.2, 1.5);
-        let mut g = Generator::new(Q_READY);
+        let mut g = Generator::new(Q_READY, &panda());
         g.follow(1, traj.clone());
         let (commands, events) = run(&mut g, 5000);
         assert_eq!(events, vec![Event::Done { id: 1 }]);
@@ -1283,7 +1567,7 @@ mod tests {
 
     #[test]
     fn replacing_a_motion_midway_stays_continuous() {
-        let mut g = Generator::new(Q_READY);
+        let mut g = Generator::new(Q_READY, &panda());
         g.follow(1, move_joint(Q_READY, 0, 0.5, 2.0));
         let mut commands = vec![g.q];
         for _ in 0..1000 {
@@ -1302,7 +1586,7 @@ mod tests {
 
     #[test]
     fn a_stop_brakes_to_rest_within_the_limits() {
-        let mut g = Generator::new(Q_READY);
+        let mut g = Generator::new(Q_READY, &panda());
         // Fast: joint 1 peaks at 1.875 rad/s.
         g.follow(1, move_joint(Q_READY, 0, 1.0, 1.0));
         let mut commands = vec![g.q];
@@ -1322,7 +1606,7 @@ mod tests {
 
     #[test]
     fn shutting_down_brakes_first_then_finishes() {
-        let mut g = Generator::new(Q_READY);
+        let mut g = Generator::new(Q_READY, &panda());
         g.follow(1, move_joint(Q_READY, 2, 0.3, 1.0));
         for _ in 0..300 {
             g.step();
@@ -1342,7 +1626,7 @@ mod tests {
     #[test]
     fn checks_reject_what_the_robot_would() {
         let ok = move_joint(Q_READY, 6, 0.05, 1.0);
-        check_limits(&ok).expect("a gentle move passes");
+        check_limits(&ok, &panda()).expect("a gentle move passes");
         check_start(&ok, &Q_READY).expect("it starts where the arm is");
 
         let mut off = Q_READY;
@@ -1350,23 +1634,192 @@ mod tests {
         let err = check_start(&ok, &off).expect_err("too far").to_string();
         assert!(err.contains("joint 5"), "{err}");
 
-        let err = check_limits(&move_joint(Q_READY, 1, 1.0, 0.3)).expect_err("too fast");
+        let err = check_limits(&move_joint(Q_READY, 1, 1.0, 0.3), &panda()).expect_err("too fast");
         assert!(err.to_string().contains("joint 2"), "{err}");
 
         let mut abrupt = move_joint(Q_READY, 6, 0.05, 1.0);
         abrupt.q.truncate(500);
         abrupt.dq.truncate(500);
-        let err = check_limits(&abrupt).expect_err("ends moving").to_string();
+        let err = check_limits(&abrupt, &panda())
+            .expect_err("ends moving")
+            .to_string();
         assert!(err.contains("end"), "{err}");
 
         let outside = move_joint(Q_READY, 3, 2.4, 6.0);
-        let err = check_limits(&outside)
+        let err = check_limits(&outside, &panda())
             .expect_err("past joint 4's limit")
             .to_string();
         assert!(err.contains("joint 4"), "{err}");
 
         // A one-sample hold passes.
-        check_limits(&JointTrajectory::hold(Q_READY, CYCLE)).expect("hold");
+        check_limits(&JointTrajectory::hold(Q_READY, CYCLE), &panda()).expect("hold");
+    }
+
+    #[test]
+    fn the_fr3_is_checked_against_its_own_limits() {
+        // Joint 6 at 0.3 rad: inside the Panda's range, below the FR3's 0.5445.
+        let mut low_wrist = Q_READY;
+        low_wrist[5] = 0.3;
+        let hold = JointTrajectory::hold(low_wrist, CYCLE);
+        check_limits(&hold, &panda()).expect("the Panda's joint 6 goes there");
+        let err = check_limits(&hold, &fr3()).expect_err("the FR3's does not");
+        assert!(err.to_string().contains("joint 6"), "{err}");
+        assert!(err.to_string().contains("FR3"), "{err}");
+
+        // Joint 1 at 0.52 rad over 0.5 s peaks at 12 rad/s² (and 1.95 rad/s): within the
+        // Panda's 15, over the FR3's 10.
+        let quick = move_joint(Q_READY, 0, 0.52, 0.5);
+        check_limits(&quick, &panda()).expect("the Panda's joint 1 accelerates at 15");
+        let err = check_limits(&quick, &fr3()).expect_err("the FR3's at 10");
+        assert!(err.to_string().contains("accelerates"), "{err}");
+        // Joint 2 the other way round, 9 rad/s²: over the Panda's 7.5, within the FR3's 10.
+        let quick = move_joint(Q_READY, 1, 0.39, 0.5);
+        assert!(check_limits(&quick, &panda()).is_err());
+        check_limits(&quick, &fr3()).expect("the FR3's joint 2 accelerates at 10");
+
+        // Towards joint 1's stop, slowly enough for the flat limit, too fast for the envelope:
+        // 0.7 rad in 0.7 s ending at 2.7 rad, 0.05 rad short of the stop. At 70 % of the way,
+        // 2.586 rad, it moves at 1.32 rad/s where it may move at √(12 · 0.164) − 0.3 = 1.10.
+        let mut start = Q_READY;
+        start[0] = 2.0;
+        let near_stop = move_joint(start, 0, 0.7, 0.7);
+        check_limits(&near_stop, &panda()).expect("the Panda has no envelope");
+        let err = check_limits(&near_stop, &fr3()).expect_err("the FR3's envelope");
+        assert!(err.to_string().contains("moves at"), "{err}");
+        // The same move ending further from the stop passes.
+        start[0] = 1.0;
+        check_limits(&move_joint(start, 0, 0.7, 0.7), &fr3()).expect("mid-range");
+    }
+
+    /// Commands as the generator gives them, scaled to `scale` after `switch` cycles.
+    fn scaled_run(
+        g: &mut Generator,
+        switch: usize,
+        scale: f64,
+        cycles: usize,
+    ) -> (Vec<[f64; DOF]>, Vec<Event>) {
+        let mut commands = vec![g.q];
+        let mut events = Vec::new();
+        for k in 0..cycles {
+            if k == switch {
+                g.set_scale(scale);
+            }
+            let (q, e) = g.step();
+            commands.push(q);
+            if let Some(e) = e
+                && !matches!(e, Event::Progress { .. })
+            {
+                events.push(e);
+            }
+        }
+        (commands, events)
+    }
+
+    #[test]
+    fn a_speed_scale_slows_the_motion_along_its_path_within_the_limits() {
+        // Joint 1 peaks at 1.875 rad/s, the largest velocity the ramp multiplies.
+        let traj = move_joint(Q_READY, 0, 1.0, 1.0);
+        for limits in [panda(), fr3()] {
+            let mut g = Generator::new(Q_READY, &limits);
+            g.follow(1, traj.clone());
+            let (mut commands, events) = scaled_run(&mut g, 300, 0.3, 1500);
+            assert!(events.is_empty(), "still under way at 0.3: {events:?}");
+            // The ramp is over, so the command moves at 0.3 of the planned speed.
+            let Mode::Follow { t, .. } = g.mode else {
+                panic!("following")
+            };
+            let (_, dq) = traj.sample(t).expect("a sample");
+            assert!(
+                (g.dq[0] - 0.3 * dq[0]).abs() < 1e-3,
+                "{} vs {}",
+                g.dq[0],
+                dq[0]
+            );
+            // Back to full speed; the motion ends exactly at the trajectory's end.
+            let (rest, events) = scaled_run(&mut g, 0, 1.0, 3000);
+            assert_eq!(events, vec![Event::Done { id: 1 }]);
+            commands.extend_from_slice(&rest[1..]);
+            assert_eq!(commands.last(), traj.end());
+            within(&commands, &limits);
+            // On the path: joint 1 only ever moves forward (up to the start's blend, which
+            // takes up the first sample's velocity of 1e-5 rad/s) and the other joints stay
+            // where they were.
+            for w in commands.windows(2) {
+                assert!(w[1][0] >= w[0][0] - 1e-7, "{} after {}", w[1][0], w[0][0]);
+                assert_eq!(w[1][1..], Q_READY[1..]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_scale_of_zero_holds_the_arm_on_its_path_and_resumes() {
+        let traj = move_joint(Q_READY, 2, 0.6, 1.0);
+        let mut g = Generator::new(Q_READY, &fr3());
+        g.follow(4, traj.clone());
+        let (mut commands, _) = scaled_run(&mut g, usize::MAX, 1.0, 400);
+        g.set_scale(0.0);
+        // The ramp down: about 1.2 s from full speed (1 s at the full rate, plus its ramps).
+        let mut ramp = 0;
+        while g.scale > 0.0 {
+            commands.push(g.step().0);
+            ramp += 1;
+            assert!(ramp < 1500, "still at {} after {ramp} cycles", g.scale);
+        }
+        assert!(ramp > 1000, "down in {ramp} cycles");
+        // Held: a second of commands at one position, part-way along.
+        let (hold, _) = scaled_run(&mut g, usize::MAX, 0.0, 1000);
+        let held = *commands.last().expect("commands");
+        assert!(hold.iter().all(|q| *q == held));
+        commands.extend_from_slice(&hold[1..]);
+        assert!(
+            held[2] > Q_READY[2] + 0.1 && held[2] < Q_READY[2] + 0.6,
+            "{held:?}"
+        );
+        assert!(
+            matches!(g.mode, Mode::Follow { .. }),
+            "still the same motion"
+        );
+        let (rest, events) = scaled_run(&mut g, 0, 1.0, 3000);
+        assert_eq!(events, vec![Event::Done { id: 4 }]);
+        commands.extend_from_slice(&rest[1..]);
+        assert_eq!(commands.last(), traj.end());
+        within(&commands, &fr3());
+    }
+
+    #[test]
+    fn a_new_motion_at_reduced_speed_blends_on_the_slower_clock() {
+        let mut g = Generator::new(Q_READY, &fr3());
+        g.set_scale(0.5);
+        g.follow(1, move_joint(Q_READY, 0, 0.5, 2.0));
+        let (mut commands, _) = scaled_run(&mut g, usize::MAX, 0.5, 1500);
+        // Replanned from where the arm is, back to the start, still at half speed.
+        let here = g.q;
+        g.follow(2, move_joint(here, 0, Q_READY[0] - here[0], 2.0));
+        let (rest, events) = scaled_run(&mut g, usize::MAX, 0.5, 6000);
+        assert_eq!(events, vec![Event::Done { id: 2 }]);
+        commands.extend_from_slice(&rest[1..]);
+        within(&commands, &fr3());
+        assert!((g.q[0] - Q_READY[0]).abs() < 1e-12);
+        // Continuous: at half speed, no cycle jumps more than the planned peak would at full.
+        let peak = commands
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).abs() / CYCLE)
+            .fold(0.0, f64::max);
+        assert!(peak < 0.5 * 0.47, "{peak} rad/s");
+    }
+
+    #[test]
+    fn below_full_speed_a_motion_sent_while_braking_starts_from_rest() {
+        let mut g = Generator::new(Q_READY, &fr3());
+        g.follow(1, move_joint(Q_READY, 0, 1.0, 1.0));
+        let (mut commands, _) = scaled_run(&mut g, 200, 0.6, 500);
+        g.brake(Some(2));
+        g.follow(3, move_joint(g.q, 0, -0.2, 1.0));
+        assert!(matches!(g.mode, Mode::Brake { .. }), "braking first");
+        let (rest, events) = scaled_run(&mut g, usize::MAX, 0.6, 5000);
+        assert_eq!(events, vec![Event::Braked { id: 2 }, Event::Done { id: 3 }]);
+        commands.extend_from_slice(&rest[1..]);
+        within(&commands, &fr3());
     }
 
     #[test]
