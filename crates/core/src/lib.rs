@@ -49,6 +49,7 @@
 pub mod bench;
 pub mod executive;
 pub mod fluency;
+pub mod fluency;
 pub mod gantt;
 pub mod scheduler;
 pub mod sim;
