@@ -49,7 +49,6 @@
 pub mod bench;
 pub mod executive;
 pub mod fluency;
-pub mod fluency;
 pub mod gantt;
 pub mod scheduler;
 pub mod sim;
