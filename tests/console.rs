@@ -3,9 +3,10 @@
 //! the worker, and the journal shows what the executive saw.
 //!
 //! Without Chromium the browser test says so and passes, unless `TANDEM_REQUIRE_BROWSER=1`
-//! (`.ci/run` installs both packages and sets it). The HTTP test needs no browser.
+//! (`.ci/run` installs both packages and sets it). The HTTP tests need no browser.
 
-use std::io::{BufRead as _, BufReader};
+use std::io::{BufRead as _, BufReader, Read as _, Write as _};
+use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -52,6 +53,73 @@ fn http(method: &str, url: &str, body: Option<&str>, headers: &[(&str, &str)]) -
         .unwrap_or_else(|e| panic!("{method} {url}: reading the body: {e}"));
     let value = serde_json::from_str(&text).unwrap_or(Value::String(text));
     (status, value)
+}
+
+/// `host:port` of a console's address.
+fn authority(url: &str) -> String {
+    url.trim_start_matches("http://")
+        .split(['/', '?'])
+        .next()
+        .expect("an authority")
+        .to_string()
+}
+
+/// A reply read off the wire: status, head and body.
+struct Raw {
+    status: u16,
+    head: String,
+    body: String,
+}
+
+impl Raw {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.head.lines().find_map(|l| {
+            let (n, v) = l.split_once(':')?;
+            n.eq_ignore_ascii_case(name).then_some(v.trim())
+        })
+    }
+}
+
+/// Reads a whole reply (the console closes every connection after its reply).
+fn read_reply(stream: &mut TcpStream) -> Raw {
+    stream
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
+    // Up to the close; a reset after the reply (the console dropped what we still sent)
+    // ends it too.
+    let mut bytes = Vec::new();
+    let mut chunk = [0u8; 4096];
+    loop {
+        match stream.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => bytes.extend_from_slice(&chunk[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => {
+                assert!(!bytes.is_empty(), "no reply: {e}");
+                break;
+            }
+        }
+    }
+    let text = String::from_utf8_lossy(&bytes).to_string();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let status = head
+        .split(' ')
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("not an HTTP reply: {text:?}"));
+    Raw {
+        status,
+        head: head.to_string(),
+        body: body.to_string(),
+    }
+}
+
+/// One request, exactly as given (so that its headers are the test's, not a client's), over
+/// a fresh connection.
+fn raw(host: &str, request: &str) -> Raw {
+    let mut stream = TcpStream::connect(host).expect("connect");
+    stream.write_all(request.as_bytes()).expect("send");
+    read_reply(&mut stream)
 }
 
 /// A `tandem run` with the console, and the console's address.
@@ -148,8 +216,9 @@ fn first_state(url: &str) -> Value {
     }
 }
 
-/// Bad presses get a 4xx and a reason; a console beyond loopback needs a token; with one,
-/// every route needs it.
+/// Bad presses get a 4xx and a reason, decided from the request's head before its body is
+/// read: a malformed or unknown press, a body too large, a press from another origin. A
+/// console beyond loopback needs a token.
 #[test]
 fn the_console_refuses_bad_requests_with_a_reason() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("console-http");
@@ -168,6 +237,8 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         journal.to_str().expect("utf-8 path"),
     ]);
     let url = episode.url.clone();
+    let host = authority(&url);
+    let origin = format!("http://{host}");
     let state = first_state(&format!("{url}state"));
     assert_eq!(state["job"], "wall");
     assert_eq!(
@@ -207,7 +278,12 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         ("/nowhere", "{}", 404, "no such page"),
     ];
     for (path, body, code, reason) in cases {
-        let (status, reply) = http("POST", &format!("{url}{}", &path[1..]), Some(body), &[]);
+        let (status, reply) = http(
+            "POST",
+            &format!("{url}{}", &path[1..]),
+            Some(body),
+            &[("Origin", &origin)],
+        );
         let error = reply["error"].as_str().unwrap_or_default().to_string();
         assert_eq!(status, code, "{path} {body}: {reply}");
         assert!(
@@ -217,6 +293,81 @@ fn the_console_refuses_bad_requests_with_a_reason() {
     }
     let (status, _) = http("GET", &format!("{url}api/done"), None, &[]);
     assert_eq!(status, 405);
+
+    // Presses only from the console's own page: another origin, a page served under another
+    // name (DNS rebinding), or no origin at all is refused before the press is read.
+    let body = r#"{"task": "t01"}"#;
+    for (headers, why) in [
+        (
+            "Origin: http://evil.example\r\n".to_string(),
+            "another origin",
+        ),
+        (
+            "Referer: http://evil.example/page\r\n".to_string(),
+            "another origin",
+        ),
+        ("Origin: null\r\n".to_string(), "another origin"),
+        (String::new(), "no Origin"),
+    ] {
+        let reply = raw(
+            &host,
+            &format!(
+                "POST /api/done HTTP/1.1\r\nHost: {host}\r\n{headers}Content-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+                body.len()
+            ),
+        );
+        assert_eq!(reply.status, 403, "{headers:?}: {}", reply.body);
+        assert!(reply.body.contains(why), "{headers:?}: {}", reply.body);
+    }
+    let port = host.rsplit_once(':').expect("a port").1;
+    let rebound = raw(
+        &host,
+        &format!(
+            "POST /api/done HTTP/1.1\r\nHost: evil.example:{port}\r\nOrigin: http://evil.example:{port}\r\nContent-Length: {}\r\n\r\n{body}",
+            body.len()
+        ),
+    );
+    assert_eq!(rebound.status, 403, "{}", rebound.body);
+    // The page's own origin, by Referer alone, gets to the episode's verdict.
+    let robots = r#"{"task": "t00"}"#;
+    let own = raw(
+        &host,
+        &format!(
+            "POST /api/done HTTP/1.1\r\nHost: {host}\r\nReferer: {origin}/\r\nContent-Length: {}\r\n\r\n{robots}",
+            robots.len()
+        ),
+    );
+    assert_eq!(own.status, 409, "{}", own.body);
+    assert!(own.body.contains("not the worker's task"), "{}", own.body);
+
+    // A 10 MB body is refused by its Content-Length: the reply comes when 64 KiB of it have
+    // been sent, and the connection closes.
+    let mut stream = TcpStream::connect(&host).expect("connect");
+    let head = format!(
+        "POST /api/answer HTTP/1.1\r\nHost: {host}\r\nOrigin: {origin}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
+        10 * 1024 * 1024
+    );
+    stream.write_all(head.as_bytes()).expect("send the head");
+    stream.write_all(&[b' '; 64 * 1024]).expect("send 64 KiB");
+    let reply = read_reply(&mut stream);
+    assert_eq!(reply.status, 413, "{}", reply.body);
+    assert!(reply.body.contains("at most 4096 bytes"), "{}", reply.body);
+    // A head beyond 8 KiB is refused too, and so is a body without a length.
+    let long = raw(
+        &host,
+        &format!(
+            "GET / HTTP/1.1\r\nHost: {host}\r\nX-Padding: {}\r\n\r\n",
+            "a".repeat(10_000)
+        ),
+    );
+    assert_eq!(long.status, 431, "{}", long.body);
+    let chunked = raw(
+        &host,
+        &format!(
+            "POST /api/done HTTP/1.1\r\nHost: {host}\r\nOrigin: {origin}\r\nTransfer-Encoding: chunked\r\n\r\n0\r\n\r\n"
+        ),
+    );
+    assert_eq!(chunked.status, 411, "{}", chunked.body);
     drop(episode);
 
     // Beyond loopback without a token: refused before anything listens.
@@ -227,8 +378,13 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         .expect("tandem runs");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("without a token"));
+}
 
-    // With a token, every route needs it: as a header or in the query.
+/// With a token, the printed address opens the page once: `/?token=T` sets an HttpOnly,
+/// SameSite=Strict cookie and redirects to `/`; from then on the cookie (or an
+/// `Authorization: Bearer` header) carries the token, and no API URL may.
+#[test]
+fn the_token_opens_the_page_and_then_lives_in_a_cookie() {
     let token = "s3cret-token";
     let episode = Episode::start(&[
         "--console",
@@ -241,14 +397,67 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         "10",
         "--no-journal",
     ]);
-    let base = episode.url.split('?').next().expect("url").to_string();
-    assert!(episode.url.ends_with(&format!("?token={token}")));
-    assert_eq!(http("GET", &format!("{base}state"), None, &[]).0, 401);
-    assert_eq!(
-        http("GET", &format!("{base}state?token=wrong-token"), None, &[]).0,
-        403
+    assert!(episode.url.ends_with(&format!("/?token={token}")));
+    let host = authority(&episode.url);
+    let base = format!("http://{host}/");
+    let get = |path: &str, headers: &str| {
+        raw(
+            &host,
+            &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\n{headers}\r\n"),
+        )
+    };
+
+    let opened = get(&format!("/?token={token}"), "");
+    assert_eq!(opened.status, 303, "{}", opened.body);
+    assert_eq!(opened.header("Location"), Some("/"));
+    let set_cookie = opened.header("Set-Cookie").expect("a cookie").to_string();
+    for attribute in ["HttpOnly", "SameSite=Strict", "Path=/"] {
+        assert!(set_cookie.contains(attribute), "{set_cookie}");
+    }
+    let cookie = set_cookie
+        .split(';')
+        .next()
+        .expect("name=value")
+        .to_string();
+    assert!(cookie.ends_with(&format!("={token}")), "{cookie}");
+    let with_cookie = format!("Cookie: {cookie}\r\n");
+
+    let page = get("/", &with_cookie);
+    assert_eq!(page.status, 200);
+    assert!(page.body.contains("id=\"gantt\""));
+    assert_eq!(page.header("X-Frame-Options"), Some("DENY"));
+    assert_eq!(get("/", "").status, 401);
+    assert_eq!(get("/?token=wrong-token", "").status, 403);
+    assert!(
+        get("/?token=wrong-token", "")
+            .header("Set-Cookie")
+            .is_none()
     );
-    let state = first_state(&format!("{base}state?token={token}"));
+    assert_eq!(get("/state", "").status, 401);
+    let stale = get("/state", "Cookie: tandem_console_1=x; other=y\r\n");
+    assert_eq!(
+        stale.status, 401,
+        "another port's cookie is another console's"
+    );
+    let port = host.rsplit_once(':').expect("a port").1;
+    let wrong = get(
+        "/state",
+        &format!("Cookie: tandem_console_{port}=wrong-token\r\n"),
+    );
+    assert_eq!(wrong.status, 403);
+
+    // The state with the cookie (or the header), once the episode has published one.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let state = loop {
+        let reply = get("/state", &with_cookie);
+        if reply.status == 200 {
+            break reply;
+        }
+        assert_eq!(reply.status, 503, "{}", reply.body);
+        assert!(Instant::now() < deadline, "no state");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let state: Value = serde_json::from_str(&state.body).expect("the state is JSON");
     assert_eq!(
         state["buttons"], false,
         "a simulated worker's page only watches"
@@ -264,14 +473,147 @@ fn the_console_refuses_bad_requests_with_a_reason() {
         .0,
         200
     );
-    // The simulated worker is not played from this console.
-    let (status, reply) = http(
-        "POST",
-        &format!("{base}api/done?token={token}"),
-        Some(r#"{"task": "t01"}"#),
-        &[],
+    // No API URL carries the token, right or not.
+    for path in ["/state", "/events", "/api/done"] {
+        let reply = get(&format!("{path}?token={token}"), "");
+        assert_eq!(reply.status, 403, "{path}");
+        assert!(reply.body.contains("never in an API URL"), "{}", reply.body);
+    }
+    // The event stream opens with the cookie.
+    let mut events = TcpStream::connect(&host).expect("connect");
+    write!(
+        events,
+        "GET /events HTTP/1.1\r\nHost: {host}\r\n{with_cookie}\r\n"
+    )
+    .expect("send");
+    events
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
+    let mut first = Vec::new();
+    let mut byte = [0u8; 1];
+    while !first.ends_with(b"\n\n") || !String::from_utf8_lossy(&first).contains("data:") {
+        events.read_exact(&mut byte).expect("the stream");
+        first.push(byte[0]);
+    }
+    let first = String::from_utf8_lossy(&first);
+    assert!(first.starts_with("HTTP/1.1 200"), "{first}");
+    assert!(first.contains("text/event-stream"), "{first}");
+    // A press with the cookie, from the page's origin, reaches the episode's verdict: this
+    // worker is simulated.
+    let body = r#"{"task": "t01"}"#;
+    let press = raw(
+        &host,
+        &format!(
+            "POST /api/done HTTP/1.1\r\nHost: {host}\r\nOrigin: http://{host}\r\n{with_cookie}Content-Length: {}\r\n\r\n{body}",
+            body.len()
+        ),
     );
-    assert_eq!(status, 409, "{reply}");
+    assert_eq!(press.status, 409, "{}", press.body);
+}
+
+/// Five hundred connections at once, half of them sending their head a byte at a time, hold
+/// no thread each: the console's thread count stays where it was, the page is still served
+/// to a normal client, the episode goes on, and a head too slow is cut off with 408.
+#[test]
+fn a_flood_of_connections_neither_stops_the_page_nor_the_episode() {
+    let episode = Episode::start(&[
+        "--console",
+        "127.0.0.1:0",
+        "--console-hold",
+        "0",
+        "--speed",
+        "2",
+        "--max-time",
+        "60",
+        "--no-journal",
+    ]);
+    let url = episode.url.clone();
+    let host = authority(&url);
+    let before = first_state(&format!("{url}state"));
+    let threads = || -> usize {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", episode.child.id()))
+            .expect("/proc/PID/status");
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("Threads:"))
+            .and_then(|n| n.trim().parse().ok())
+            .expect("a thread count")
+    };
+    let threads_before = threads();
+
+    // 500 connections from 10 threads at once.
+    let openers: Vec<_> = (0..10)
+        .map(|_| {
+            let host = host.clone();
+            std::thread::spawn(move || {
+                let addr = host.parse().expect("an address");
+                (0..50)
+                    .filter_map(|_| TcpStream::connect_timeout(&addr, Duration::from_secs(10)).ok())
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let mut flood: Vec<TcpStream> = openers
+        .into_iter()
+        .flat_map(|o| o.join().expect("an opener"))
+        .collect();
+    assert!(
+        flood.len() >= 450,
+        "only {} connections opened",
+        flood.len()
+    );
+    // Half start a head and never finish it (slowloris); the rest send nothing.
+    for stream in flood.iter_mut().step_by(2) {
+        let _ = stream.write_all(b"GET / HTTP/1.1\r\nHost: x\r\n");
+    }
+    // And one more, newest of all, that trickles a header for longer than a request may take.
+    let mut slow = TcpStream::connect(&host).expect("connect");
+    slow.write_all(b"GET / HTTP/1.1\r\n").expect("send");
+
+    // Meanwhile a normal client gets the page and the state, and the episode goes on.
+    for _ in 0..5 {
+        let (status, page) = http("GET", &url, None, &[]);
+        assert_eq!(status, 200);
+        assert!(page.as_str().is_some_and(|p| p.contains("id=\"gantt\"")));
+        for stream in flood.iter_mut().step_by(2) {
+            let _ = stream.write_all(b"X");
+        }
+        let _ = slow.write_all(b"X");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let threads_during = threads();
+    eprintln!(
+        "console threads: {threads_before} before the flood, {threads_during} during it ({} connections)",
+        flood.len()
+    );
+    assert!(
+        threads_during <= threads_before + 4,
+        "{threads_during} threads during the flood, {threads_before} before"
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let (status, state) = http("GET", &format!("{url}state"), None, &[]);
+        assert_eq!(status, 200, "{state}");
+        if state["time"].as_f64() > before["time"].as_f64() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the episode stopped: {state}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    drop(flood);
+
+    // The trickling head is cut off once its time is up, with a reason.
+    let mut trickle = slow.try_clone().expect("clone");
+    let writer = std::thread::spawn(move || {
+        // Until the console closes the connection.
+        while trickle.write_all(b"X").is_ok() {
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    });
+    let reply = read_reply(&mut slow);
+    assert_eq!(reply.status, 408, "{}", reply.body);
+    let _ = slow.shutdown(std::net::Shutdown::Both);
+    writer.join().expect("the writer");
 }
 
 /// The live cell's stop reaches the page: the stand-in arm loses its link, the arm stops and
@@ -493,6 +835,8 @@ fn a_worker_plays_the_twin_from_the_console_in_chromium() {
         .join("console-e2e");
     std::fs::create_dir_all(&out).expect("target/console-e2e");
     let journal = out.join("journal.jsonl");
+    // With a token: the page opens from the printed address, which puts the token in a
+    // cookie, and the page's event stream and presses then carry that cookie.
     let episode = Episode::start(&[
         "--seed",
         "0",
@@ -500,6 +844,8 @@ fn a_worker_plays_the_twin_from_the_console_in_chromium() {
         "console",
         "--console",
         "127.0.0.1:0",
+        "--console-token",
+        "e2e-token-0123",
         "--speed",
         "4",
         "--console-hold",
@@ -510,7 +856,13 @@ fn a_worker_plays_the_twin_from_the_console_in_chromium() {
         journal.to_str().expect("utf-8 path"),
     ]);
     let browser = Browser::start();
+    assert!(episode.url.contains("?token="));
     browser.go(&episode.url);
+    let address = browser.call("GET", "/url", Value::Null);
+    assert!(
+        address.as_str().is_some_and(|a| !a.contains("token")),
+        "the page's address keeps the token: {address}"
+    );
     let state = |b: &Browser| b.script("return document.getElementById('status').dataset.state");
     browser.wait_for("the page to connect", Duration::from_secs(20), |b| {
         state(b) == "running"

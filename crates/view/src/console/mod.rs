@@ -14,6 +14,7 @@
 //!     └──── events ◀── episode ◀── buttons ◀── POST /api/… ◀────┘
 //! ```
 
+pub mod http;
 pub mod server;
 pub mod snapshot;
 
