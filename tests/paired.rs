@@ -294,3 +294,138 @@ fn a_truth_file_that_is_not_json_gives_its_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("broken.json:2:"), "{err}");
 }
+
+/// R (robot, 6 + 1 + 1) first, then A (robot, 5 + 1 + 1) after R, then B (human, a long
+/// 10 s preparation) after A.
+const RULE_CASE: &str = r#"
+version = 1
+name = "rule"
+agents = ["robot", "human"]
+resources = ["assembly_area"]
+[defaults]
+resources = { execution = ["assembly_area"] }
+[[task]]
+id = "R"
+agents = ["robot"]
+[task.duration.robot]
+preparation = 6
+execution = 1
+completion = 1
+[[task]]
+id = "A"
+agents = ["robot"]
+after = ["R"]
+[task.duration.robot]
+preparation = 5
+execution = 1
+completion = 1
+[[task]]
+id = "B"
+agents = ["human"]
+after = ["A"]
+[task.duration.human]
+preparation = 10
+execution = 1
+completion = 1
+"#;
+
+#[test]
+fn the_authors_rule_starts_a_dependent_no_earlier_than_its_predecessor() {
+    use tandem::scheduler::{self, PlanParams, Problem, SolveSettings, Solver, exact, repair};
+    let set = task::parse(RULE_CASE, "rule.toml").unwrap();
+    let params = PlanParams {
+        lambda: 0.0,
+        ..PlanParams::default()
+    };
+    let spec = Problem::new(&set, &params).unwrap();
+    let mut authors = spec.clone();
+    authors.start_after_predecessors = true;
+    let solve = |p: &Problem| {
+        exact::ExactSearch::default()
+            .solve(p, &SolveSettings::default())
+            .schedule
+            .unwrap()
+    };
+    // The spec lets B prepare from 4 while A is still waiting for the robot: A executes in
+    // [13, 14), B in [14, 15); the job ends at 16.
+    let free = solve(&spec);
+    assert_eq!(free.makespan(), 16);
+    assert_eq!(free.tasks[2].start, 4);
+    // The authors' rule holds B back until A starts at 8, so B executes at 18 and ends at 20.
+    let held = solve(&authors);
+    assert_eq!(held.makespan(), 20);
+    assert_eq!(held.tasks[2].start, 8);
+    // The validator knows the rule, and the warm start's greedy repair keeps it.
+    let broken = scheduler::validate(&authors, &free).unwrap_err();
+    assert!(
+        broken[0]
+            .0
+            .contains("B starts at 4 before its predecessor A starts at 8")
+    );
+    assert!(scheduler::validate(&spec, &free).is_ok());
+    let greedy = repair::serial(&authors, None).unwrap();
+    assert!(scheduler::validate(&authors, &greedy).is_ok());
+    assert_eq!(greedy.tasks[2].start, 8);
+}
+
+#[test]
+fn cobos_paper_stays_within_3_percent_of_the_authors_cobos() {
+    // The authors' CoBOS against ours on the same 32 episodes. Their solver picks among equal
+    // plans in its own way, so single episodes differ; the total must not drift.
+    let rows: Vec<Row> = authors()
+        .into_iter()
+        .filter(|r| r.method == "cobos")
+        .collect();
+    assert_eq!(rows.len(), 32);
+    let (mut ours, mut theirs) = (0.0, 0.0);
+    for row in &rows {
+        let (set, truth) = instance(row);
+        ours += run(&set, &truth, "cobos-paper", row.det_job);
+        theirs += row.makespan;
+    }
+    let ratio = ours / theirs;
+    assert!(
+        (0.97..=1.03).contains(&ratio),
+        "cobos-paper / their CoBOS = {ratio}"
+    );
+}
+
+#[test]
+fn in_the_authors_model_a_task_under_way_holds_only_its_agent() {
+    use tandem::executive::cobos::{AuthorsModel, Cobos, CobosConfig};
+    use tandem::executive::{Command, Event, JobState, Timed};
+    use tandem::task::Phase;
+    let set = task::parse(RULE_CASE, "rule.toml").unwrap();
+    let mut job = JobState::new(set);
+    job.commit(&Command::Assign { task: 0, agent: 0 }).unwrap();
+    let started = Event::PhaseStarted {
+        task: 0,
+        agent: 0,
+        phase: Phase::Preparation,
+    };
+    job.apply(&Timed {
+        time: 0.0,
+        event: started,
+    })
+    .unwrap();
+    job.advance(3.0).unwrap();
+    let plan = |authors| {
+        Cobos::new(CobosConfig {
+            authors,
+            ..CobosConfig::default()
+        })
+        .problem(&job)
+        .unwrap()
+    };
+    // Ours: R is preparing; its execution is still to come and holds the area.
+    let spec = plan(None);
+    let r = spec.tasks[0].observed.unwrap();
+    assert_eq!((r.execution_start, r.completion_start), (None, None));
+    assert!(!spec.start_after_predecessors);
+    // Theirs: R only keeps the robot until 0 + 8; its phases are zero-length facts at 0.
+    let theirs = plan(Some(AuthorsModel::FULL));
+    let r = theirs.tasks[0].observed.unwrap();
+    assert_eq!((r.execution_start, r.completion_start), (Some(0), Some(0)));
+    assert_eq!(theirs.tasks[0].agents[0].dur, [0, 0, 8]);
+    assert!(theirs.start_after_predecessors);
+}

@@ -53,6 +53,28 @@ pub struct CobosConfig {
     pub dispatch: Dispatch,
     /// Seeds the duration draws of [`Dispatch::Rollout`].
     pub rollout_seed: u64,
+    /// Plan as the CoBOS authors' planner does (`cobos-paper` only; see [`AuthorsModel`]).
+    pub authors: Option<AuthorsModel>,
+}
+
+/// Where the CoBOS authors' planner (their overlap_method.py) departs from our spec's model.
+/// Their method, kept behind the `cobos-paper` name; `cobos` and the spec do not use it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AuthorsModel {
+    /// A dependent task starts no earlier than each predecessor starts
+    /// ([`Problem::start_after_predecessors`]).
+    pub start_after_predecessors: bool,
+    /// A task under way only holds its agent, until the later of now and its start plus its
+    /// planned length: their model frees its phases once it has started, so its execution
+    /// neither holds the area nor delays its dependents in the plan.
+    pub running_holds_agent_only: bool,
+}
+
+impl AuthorsModel {
+    pub const FULL: AuthorsModel = AuthorsModel {
+        start_after_predecessors: true,
+        running_holds_agent_only: true,
+    };
 }
 
 impl Default for CobosConfig {
@@ -65,6 +87,7 @@ impl Default for CobosConfig {
             replan_on_overrun: true,
             dispatch: Dispatch::FirstAvailable,
             rollout_seed: 0,
+            authors: None,
         }
     }
 }
@@ -209,7 +232,12 @@ impl Cobos {
             estimate: self.estimate_for(job.set(), &planning),
             ..self.config.params.clone()
         };
-        Problem::with_frozen(&planning, &params, &job.frozen(params.tick)).ok()
+        let mut problem =
+            Problem::with_frozen(&planning, &params, &job.frozen(params.tick)).ok()?;
+        if let Some(model) = self.config.authors {
+            authors_view(&mut problem, model);
+        }
+        Some(problem)
     }
 
     fn replan(&mut self, job: &JobState) {
@@ -351,6 +379,31 @@ impl Cobos {
                 };
                 d(a).total_cmp(&d(b)).then(a.cmp(&b))
             })
+    }
+}
+
+/// The problem as the authors' planner sees it (see [`AuthorsModel`]).
+fn authors_view(problem: &mut Problem, model: AuthorsModel) {
+    problem.start_after_predecessors = model.start_after_predecessors;
+    if !model.running_holds_agent_only {
+        return;
+    }
+    for task in &mut problem.tasks {
+        let Some(obs) = task.observed.as_mut() else {
+            continue;
+        };
+        if obs.end.is_some() {
+            continue;
+        }
+        // Preparation and execution become zero-length facts at the start, and the
+        // completion carries the whole planned length: the agent is busy until
+        // max(now, start + planned), and nothing else is held.
+        obs.execution_start = Some(obs.start);
+        obs.completion_start = Some(obs.start);
+        let agent = obs.agent;
+        if let Some(ta) = task.agents.iter_mut().find(|a| a.agent == agent) {
+            ta.dur = [0, 0, ta.total()];
+        }
     }
 }
 

@@ -118,6 +118,7 @@ impl PolicySpec {
                 },
             },
             rollout_seed: self.rollout_seed,
+            authors: None,
         }
     }
 }

@@ -131,6 +131,11 @@ pub struct Problem {
     pub now: i64,
     pub tick: f64,
     pub lambda: f64,
+    /// The CoBOS authors' extra rule, for `cobos-paper` only (not the spec's semantics): a task
+    /// whose start is a decision starts no earlier than each predecessor starts. Their planner
+    /// has it (their overlap_method.py); it mirrors the dispatch rule that a task becomes
+    /// available only once its predecessors have started. Off everywhere else.
+    pub start_after_predecessors: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -252,6 +257,7 @@ impl Problem {
             now: frozen.now,
             tick: params.tick,
             lambda: params.lambda,
+            start_after_predecessors: false,
         })
     }
 

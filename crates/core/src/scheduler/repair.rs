@@ -45,7 +45,11 @@ impl Placer<'_> {
         let now = self.problem.now;
         let mut x = task.release(ta, now);
         for &p in &task.after {
-            x = x.max(self.placed[p]?.completion_start);
+            let pred = self.placed[p]?;
+            x = x.max(pred.completion_start);
+            if self.problem.start_after_predecessors && task.observed.is_none() {
+                x = x.max(pred.start + ta.dur[0]);
+            }
         }
         // Each round moves x past one conflict; the number of intervals bounds the rounds.
         let limit = 4 * (self.problem.tasks.len() + 1) * (self.resources.len() + 2);

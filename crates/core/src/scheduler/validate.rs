@@ -241,6 +241,12 @@ impl<'a> Checker<'a> {
                         task.id, a.execution_start, problem.tasks[j].id, b.completion_start
                     ));
                 }
+                if problem.start_after_predecessors && !self.fact[i][0] && a.start < b.start {
+                    self.say(format!(
+                        "{} starts at {} before its predecessor {} starts at {} (the authors' rule)",
+                        task.id, a.start, problem.tasks[j].id, b.start
+                    ));
+                }
             }
         }
     }

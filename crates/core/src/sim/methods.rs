@@ -2,7 +2,8 @@
 //!
 //! - `cobos-paper`: the paper's CoBOS as its code runs it: pure makespan, one duration sample
 //!   per task and agent drawn with the schedule seed, re-planned when an agent is idle or a
-//!   task is rejected.
+//!   task is rejected, in the authors' planner model
+//!   ([`AuthorsModel`](crate::executive::cobos::AuthorsModel)).
 //! - `cobos`: our default (see [`improved`]).
 //! - `ra`, `md`, `da`: the baselines, ranking by the same planning samples as the paper's.
 //!
@@ -211,6 +212,11 @@ pub fn build(
                 rollout_seed: draws::mix(
                     draws::CHOICES ^ scenario.tag ^ draws::mix(scenario.seeds.schedule),
                 ),
+                // The authors' planner model goes with their method's name, whatever its
+                // settings; `cobos` plans in the spec's model.
+                authors: name
+                    .starts_with("cobos-paper")
+                    .then_some(crate::executive::cobos::AuthorsModel::FULL),
             }))
         }
         Method::Ra => Box::new(Ra::new(draws::stream(

@@ -388,6 +388,15 @@ impl<'a> Search<'a> {
                 return None;
             }
             x = x.max(node.agent_free[choice.agent] + p);
+            if self.problem.start_after_predecessors {
+                // The authors' rule: start no earlier than each placed predecessor (those not
+                // open started before now). `path` is the branch that led to `node`.
+                for &(j, cj, xj) in &self.path {
+                    if o.preds >> j & 1 == 1 && !self.open[j].holder {
+                        x = x.max(xj - self.open[j].choices[cj].dur[0] + p);
+                    }
+                }
+            }
         }
         for (phase, offset) in [(0usize, p), (1, 0), (2, -e)] {
             let len = [p, e, c][phase];
@@ -538,7 +547,12 @@ impl<'a> Search<'a> {
             }
             let width = self.n_agents + self.n_resources + 1;
             let (key, raised) = self.dominance_keys(&kid);
-            if self.dominance && !self.memo.admit(kid.placed, &key[..width], &raised[..width]) {
+            // Under the authors' rule the future also depends on the placed tasks' starts,
+            // which the keys leave out: no dominance then.
+            if self.dominance
+                && !self.problem.start_after_predecessors
+                && !self.memo.admit(kid.placed, &key[..width], &raised[..width])
+            {
                 continue;
             }
             self.path.push((k, ci, x));
