@@ -660,3 +660,227 @@ proptest! {
         }
     }
 }
+
+// ---- the BehaviorTree.CPP v4 XML form ----------------------------------------------------
+
+mod xml {
+    use super::*;
+    use tandem::bt::{ROBOT_TREE_XML, xml::tree_nodes_model};
+
+    fn xml_error(text: &str) -> (Option<(usize, usize)>, String) {
+        let e = RobotTree::from_xml(text, "robot.xml").expect_err("should be rejected");
+        let shown = e.to_string();
+        match e.position {
+            Some(p) => {
+                assert!(
+                    shown.starts_with(&format!("robot.xml:{}:{}: ", p.line, p.column)),
+                    "{shown}"
+                );
+                (Some((p.line, p.column)), e.message)
+            }
+            None => (None, e.message),
+        }
+    }
+
+    #[test]
+    fn the_xml_tree_is_the_ron_tree() {
+        let xml = RobotTree::from_xml(ROBOT_TREE_XML, "robot.xml").expect("the XML loads");
+        let ron = RobotTree::from_str(ROBOT_TREE, "robot.ron").expect("the RON loads");
+        assert_eq!(xml.behavior(), ron.behavior());
+        // And the XML is what runs by default.
+        assert_eq!(RobotTree::default_robot().behavior(), xml.behavior());
+    }
+
+    #[test]
+    fn the_asset_on_disk_is_the_embedded_xml_and_load_picks_the_form_by_extension() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bt");
+        let xml = RobotTree::load(&dir.join("robot.xml")).expect("loads");
+        let ron = RobotTree::load(&dir.join("robot.ron")).expect("loads");
+        assert_eq!(xml.behavior(), ron.behavior());
+        assert_eq!(
+            std::fs::read_to_string(dir.join("robot.xml")).expect("reads"),
+            ROBOT_TREE_XML
+        );
+    }
+
+    #[test]
+    fn the_file_carries_the_node_model_the_code_has() {
+        let model = tree_nodes_model();
+        assert!(
+            ROBOT_TREE_XML.contains(&model),
+            "assets/bt/robot.xml should hold this <TreeNodesModel>:\n{model}"
+        );
+        // Groot2 needs every leaf modelled, with the ports the tree remaps.
+        for leaf in Leaf::all() {
+            assert!(model.contains(&format!("ID=\"{leaf}\"")), "{leaf}");
+        }
+        assert!(
+            model.contains("<input_port name=\"task\" type=\"DueTask\" default=\"{due_task}\"")
+        );
+        assert!(model.contains("<inout_port name=\"task\""));
+    }
+
+    #[test]
+    fn the_xml_tree_reacts_like_the_ron_tree() {
+        // The same scripted cell, ticked through both trees with a human arriving mid-task:
+        // every call into the skills is the same.
+        let run = |mut tree: RobotTree| {
+            let mut cell = Cell::new(3);
+            let mut bb = with_tasks(&[0, 1]);
+            for i in 0..60 {
+                bb.human_near = (10..16).contains(&i);
+                step(&mut tree, &mut cell, &mut bb);
+            }
+            cell.log
+        };
+        let xml = run(RobotTree::from_xml(ROBOT_TREE_XML, "x").expect("loads"));
+        let ron = run(RobotTree::from_str(ROBOT_TREE, "r").expect("loads"));
+        assert!(xml.len() > 60, "{xml:?}");
+        assert_eq!(xml, ron);
+        assert!(
+            xml.iter().any(|(_, c)| matches!(c, Call::Halt(_))),
+            "{xml:?}"
+        );
+    }
+
+    #[test]
+    fn btcpp_nodes_map_to_bonsai_nodes() {
+        use tandem::bt::Behavior as B;
+        let text = r#"<root BTCPP_format="4" main_tree_to_execute="Main">
+          <BehaviorTree ID="Main">
+            <Fallback>
+              <Sequence name="s">
+                <Condition ID="HasDueTask"/>
+                <Timeout msec="1500"><Action ID="Pick"/></Timeout>
+                <SubTree ID="Rest" _autoremap="true"/>
+              </Sequence>
+              <IfThenElse><HumanNear/><Evade/><Inverter><ForceSuccess><GoHome/></ForceSuccess></Inverter></IfThenElse>
+              <Sleep msec="250"/>
+            </Fallback>
+          </BehaviorTree>
+          <BehaviorTree ID="Rest"><ReactiveSequence><Place/><Retreat/></ReactiveSequence></BehaviorTree>
+        </root>"#;
+        let tree = RobotTree::from_xml(text, "t.xml").expect("loads");
+        let leaf = |l: Leaf| B::Action(l);
+        let expected = B::Select(vec![
+            B::Sequence(vec![
+                leaf(Leaf::Condition(Condition::HasDueTask)),
+                B::Timeout(1.5, Box::new(leaf(Leaf::Action(Pick)))),
+                B::MemorylessSequence(vec![leaf(Leaf::Action(Place)), leaf(Leaf::Action(Retreat))]),
+            ]),
+            B::If(
+                Box::new(leaf(Leaf::Condition(Condition::HumanNear))),
+                Box::new(leaf(Leaf::Action(Evade))),
+                Box::new(B::Invert(Box::new(B::AlwaysSucceed(Box::new(leaf(
+                    Leaf::Action(GoHome),
+                )))))),
+            ),
+            B::Wait(0.25),
+        ]);
+        assert_eq!(tree.behavior(), &expected);
+    }
+
+    #[test]
+    fn bad_xml_is_rejected_with_line_column_and_reason() {
+        let at = |text: &str, needle: &str| Some(where_is(text, needle));
+        let cases: Vec<(String, &str, &str)> = vec![
+            // Not well-formed: the closing tag is missing its element.
+            (
+                ROBOT_TREE_XML.replacen("</ReactiveSequence>", "</ReactiveSequenc>", 1),
+                "</ReactiveSequenc>",
+                "not well-formed",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<Transport task", "<Teleport task"),
+                "<Teleport",
+                "unknown node `Teleport`",
+            ),
+            (
+                ROBOT_TREE_XML.replace("BTCPP_format=\"4\"", "BTCPP_format=\"3\""),
+                "3\" main",
+                "only format 4",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<Pick task=\"{due_task}\"/>", "<Pick task=\"{job}\"/>"),
+                "{job}",
+                "write task=\"{due_task}\"",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<Evade/>", "<Evade speed=\"2\"/>"),
+                "speed=",
+                "no port or attribute `speed`",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<GoHome/>", "<GoHome _skipIf=\"x\"/>"),
+                "_skipIf",
+                "scripted",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<GoHome/>", "<Sequence/>"),
+                "<Sequence/>",
+                "at least one child",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<GoHome/>", "<Timeout msec=\"-5\"><GoHome/></Timeout>"),
+                "-5",
+                "whole number",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<GoHome/>", "<Condition ID=\"GoHome\"/>"),
+                "<Condition ID=\"GoHome\"/>",
+                "is an action",
+            ),
+            (
+                ROBOT_TREE_XML.replace(
+                    "main_tree_to_execute=\"Robot\"",
+                    "main_tree_to_execute=\"Main\"",
+                ),
+                "Main\"",
+                "no BehaviorTree with that ID",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<GoHome/>", "<SubTree ID=\"Robot\"/>"),
+                "<SubTree",
+                "includes itself",
+            ),
+            (
+                ROBOT_TREE_XML.replace("<Action ID=\"GoHome\"/>", "<Action ID=\"Fly\"/>"),
+                "<Action ID=\"Fly\"/>",
+                "not a leaf of the robot",
+            ),
+            (
+                ROBOT_TREE_XML
+                    .replace(
+                        "<input_port name=\"human_near\"",
+                        "<output_port name=\"human_near\"",
+                    )
+                    .replacen("</input_port>", "</output_port>", 1),
+                "<output_port",
+                "is an input_port",
+            ),
+        ];
+        for (text, needle, why) in &cases {
+            let (position, message) = xml_error(text);
+            assert_eq!(position, at(text, needle), "{why}: {message}");
+            assert!(message.contains(why), "{why}: {message}");
+        }
+        // Empty, cut short, not BehaviorTree.CPP at all: an error with a position, no panic.
+        for text in [
+            "",
+            "<",
+            &ROBOT_TREE_XML[..ROBOT_TREE_XML.len() / 2],
+            "<tree/>",
+        ] {
+            let (position, _) = xml_error(text);
+            assert!(position.is_some(), "{text:?}");
+        }
+        // Nesting past the limit is refused before anything recurses deeply.
+        let deep = format!(
+            "<root BTCPP_format=\"4\"><BehaviorTree ID=\"T\">{}<GoHome/>{}</BehaviorTree></root>",
+            "<Inverter>".repeat(500),
+            "</Inverter>".repeat(500)
+        );
+        let (_, message) = xml_error(&deep);
+        assert!(message.contains("deeper than"), "{message}");
+    }
+}

@@ -1,8 +1,10 @@
 //! The robot's behavior tree, on the bonsai-bt engine.
 //!
 //! As in BehaviorTree.CPP the tree, its leaves and the blackboard are kept apart:
-//! - the tree is data: a bonsai [`Behavior`] over our [`Leaf`] vocabulary, read from RON
-//!   (`assets/bt/robot.ron`, embedded as [`ROBOT_TREE`]);
+//! - the tree is data: a bonsai [`Behavior`] over our [`Leaf`] vocabulary, read from
+//!   BehaviorTree.CPP v4 XML ([`xml`]; `assets/bt/robot.xml`, embedded as [`ROBOT_TREE_XML`],
+//!   the default, which Groot2 opens) or from bonsai's own RON (`assets/bt/robot.ron`,
+//!   embedded as [`ROBOT_TREE`], the same tree);
 //! - the leaves are the [`Condition`] and [`Action`] enums ([`nodes`]); what they do is the
 //!   robot side's [`Skills`] implementation, the only thing this module knows about the robot;
 //! - the [`Blackboard`] ([`blackboard`]) is owned by the caller and lent to each tick.
@@ -34,6 +36,7 @@
 
 pub mod blackboard;
 pub mod nodes;
+pub mod xml;
 
 use std::fmt;
 use std::path::Path;
@@ -45,11 +48,18 @@ pub use self::blackboard::{Blackboard, DueTask};
 pub use self::nodes::{Action, Condition, Leaf, LeafStatus, Skills};
 use tandem_core::task::file::Position;
 
-/// The robot's tree, embedded so the binary works from any directory.
+/// The robot's tree in RON, embedded so the binary works from any directory. The same tree as
+/// [`ROBOT_TREE_XML`] (a test holds them equal); the XML is the one that runs.
 pub const ROBOT_TREE: &str = include_str!("../../../../assets/bt/robot.ron");
 
-/// The name [`RobotTree::default_robot`] gives [`ROBOT_TREE`] in messages.
+/// The name [`ROBOT_TREE`] has in messages.
 pub const ROBOT_TREE_ORIGIN: &str = "assets/bt/robot.ron";
+
+/// The robot's tree in BehaviorTree.CPP v4 XML: the one [`RobotTree::default_robot`] runs.
+pub const ROBOT_TREE_XML: &str = include_str!("../../../../assets/bt/robot.xml");
+
+/// The name [`RobotTree::default_robot`] gives [`ROBOT_TREE_XML`] in messages.
+pub const ROBOT_TREE_XML_ORIGIN: &str = "assets/bt/robot.xml";
 
 /// A tree file that cannot be used. `Display` gives `FILE:LINE:COL: problem`, or
 /// `FILE: problem` when no position is known.
@@ -92,14 +102,40 @@ pub struct RobotTree {
 }
 
 impl RobotTree {
-    /// The robot's tree ([`ROBOT_TREE`]).
+    /// The robot's tree ([`ROBOT_TREE_XML`]).
     pub fn default_robot() -> Self {
-        Self::from_str(ROBOT_TREE, ROBOT_TREE_ORIGIN)
+        Self::from_xml(ROBOT_TREE_XML, ROBOT_TREE_XML_ORIGIN)
             .expect("the embedded robot tree is valid (tested)")
     }
 
-    /// Read and validate a RON tree file.
+    /// Read and validate a tree file: BehaviorTree.CPP XML when its name ends in `.xml`, RON
+    /// otherwise.
     pub fn load(path: &Path) -> Result<Self, TreeError> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
+        {
+            let origin = path.display().to_string();
+            let text = std::fs::read_to_string(path).map_err(|e| TreeError {
+                origin: origin.clone(),
+                position: None,
+                message: format!("cannot read: {e}"),
+            })?;
+            return Self::from_xml(&text, &origin);
+        }
+        Self::load_ron(path)
+    }
+
+    /// Parse and validate BehaviorTree.CPP v4 XML `text` ([`xml`]); `origin` names it in errors.
+    pub fn from_xml(text: &str, origin: &str) -> Result<Self, TreeError> {
+        let behavior = xml::parse(text, origin)?;
+        // The XML reader refuses what it cannot map, but the rules bonsai needs (no empty
+        // composite, finite waits) are checked once, here, for both forms.
+        Self::from_behavior(behavior, origin)
+    }
+
+    /// Read and validate a RON tree file.
+    pub fn load_ron(path: &Path) -> Result<Self, TreeError> {
         let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| TreeError {
             origin: origin.clone(),
