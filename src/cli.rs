@@ -13,6 +13,7 @@ mod schedule;
 mod simulate;
 mod study;
 mod twin;
+mod twin_study;
 
 pub use args::{
     AreaArg, BenchCommand, BoundArg, Cli, Command, ReplayArgs, ResponseArg, RunArgs, SimulateArgs,

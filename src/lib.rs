@@ -13,7 +13,7 @@
 pub mod cli;
 
 pub use tandem_agents::{bt, human, pose, robot};
-pub use tandem_core::{bench, executive, gantt, scheduler, sim, stats, study, task};
+pub use tandem_core::{bench, executive, gantt, limits, scheduler, sim, stats, study, task};
 pub use tandem_twin as twin;
 pub use tandem_twin::world;
 pub use tandem_view::{console, viz};

@@ -415,10 +415,44 @@ fn bonsai_select_with_memory_is_not_reactive() {
 }
 
 #[test]
-fn the_asset_on_disk_is_the_embedded_tree() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bt/robot.ron");
-    let loaded = RobotTree::load(&path).expect("loads");
-    assert_eq!(loaded.behavior(), RobotTree::default_robot().behavior());
+fn the_trees_on_disk_are_the_one_that_runs_and_evade_in_the_tick_the_human_steps_in() {
+    // Loaded by path, as an edited copy would be: each file holds the tree `default_robot`
+    // runs (the XML), and it behaves so: the work stops and the robot evades in the very tick
+    // the human is near, the interrupted action is halted once, and the work resumes after.
+    for file in ["assets/bt/robot.ron", "assets/bt/robot.xml"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+        let mut tree = RobotTree::load(&path).expect("loads");
+        assert_eq!(
+            tree.behavior(),
+            RobotTree::default_robot().behavior(),
+            "{file}"
+        );
+        let mut cell = Cell::new(4);
+        let mut bb = with_tasks(&[0]);
+        run_until(&mut tree, &mut cell, &mut bb, 50, |t, _, _| {
+            t.running_action() == Some(Transport)
+        });
+        bb.human_near = true;
+        step(&mut tree, &mut cell, &mut bb);
+        assert_eq!(
+            leaf_ticks(tree.trace()),
+            [
+                (Leaf::Condition(Condition::HumanNear), LeafStatus::Success),
+                (Leaf::Action(Evade), LeafStatus::Running),
+            ],
+            "{file}"
+        );
+        assert_eq!(tree.halted(), [Transport], "{file}");
+        bb.human_near = false;
+        run_until(&mut tree, &mut cell, &mut bb, 50, |t, _, _| {
+            t.running_action() == Some(Transport)
+        });
+        assert_eq!(
+            tree.running_action(),
+            Some(Transport),
+            "{file}: work resumes"
+        );
+    }
 }
 
 // ---- malformed files -------------------------------------------------------------------
@@ -517,9 +551,18 @@ fn what_bonsai_would_panic_or_hang_on_is_rejected_with_its_position() {
         (
             "Sequence([Wait(1.0), Wait(-1.0)])",
             "Wait(-",
-            "non-negative",
+            "Wait seconds -1 is out of range [0, 86400] s",
         ),
-        ("Timeout(inf, Action(Pick))", "Timeout", "finite"),
+        (
+            "Timeout(inf, Action(Pick))",
+            "Timeout",
+            "Timeout seconds inf is out of range [0, 86400] s",
+        ),
+        (
+            "Sequence([Wait(86400.0), Wait(1e300)])",
+            "Wait(1e300",
+            "Wait seconds 1e300 is out of range [0, 86400] s",
+        ),
     ];
     for (text, at, why) in cases {
         let (position, message, shown) = error(text);
@@ -533,6 +576,32 @@ fn what_bonsai_would_panic_or_hang_on_is_rejected_with_its_position() {
     );
     let (position, _, shown) = error(&text);
     assert_eq!(position, Some(where_is(&text, "Sequence([]),")), "{shown}");
+}
+
+#[test]
+fn non_ascii_text_before_an_error_is_placed_by_characters_not_bytes() {
+    // The position scan steps through comments and strings byte by byte; it must not slice
+    // the text inside a multi-byte character (it used to panic).
+    for text in [
+        "/* Tür für Kühe — 😀 */ MemorylessSelector([])",
+        "// é\nMemorylessSelector([])",
+        "/* ü /* nested ö */ ä */ MemorylessSelector([])",
+        "MemorylessSequence([Action(Pick), /* ß */ Select([])])",
+    ] {
+        let (position, message, shown) = error(text);
+        let at = if text.contains("Select([])") && text.starts_with("MemorylessSequence") {
+            "Select([])"
+        } else {
+            "MemorylessSelector"
+        };
+        assert_eq!(position, Some(where_is(text, at)), "{text}: {shown}");
+        assert!(message.contains("at least one child"), "{text}: {message}");
+    }
+    // A string with a backslash escape before a multi-byte character (RON's parser rejects
+    // the string, and the message keeps its place).
+    let text = "MemorylessSelector([Action(\"\\é\")])";
+    let (position, _, shown) = error(text);
+    assert!(position.is_some(), "{shown}");
 }
 
 #[test]

@@ -410,3 +410,388 @@ fn the_real_arm_is_named_when_it_cannot_be_had() {
         assert!(err.contains("--features franka"), "{err}");
     }
 }
+
+// ---- ranges: every number is checked where it enters (crates/core/src/limits.rs) --------
+
+/// Runs `tandem ARGS` in `dir`; a run that has not ended after a minute is killed and fails the
+/// test (the probes below used to hang). This guards against a hang; it measures nothing.
+fn tandem_in(dir: &Path, args: &[&str]) -> std::process::Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run tandem");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while child.try_wait().expect("wait").is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("tandem {args:?} did not finish");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// Asserts exit code 2 and every phrase in standard error.
+fn refused(out: &std::process::Output, phrases: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    for p in phrases {
+        assert!(err.contains(p), "expected {p:?} in: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A one-task file whose execution mean is `mean` seconds.
+fn one_task(mean: &str) -> String {
+    format!(
+        "version = 1\nname = \"one\"\nagents = [\"robot\"]\n\n[[task]]\nid = \"t\"\n\
+         agents = [\"robot\"]\n[task.duration.robot]\npreparation = 1\n\
+         execution = [{{ mean = {mean}, std = 0, weight = 1 }}]\ncompletion = 1\n"
+    )
+}
+
+#[test]
+fn a_duration_mean_of_1e13_seconds_is_refused_by_check_and_schedule() {
+    let dir = scratch("mean-1e13");
+    std::fs::write(dir.join("big.toml"), one_task("1e13")).expect("write");
+    for command in ["check", "schedule"] {
+        let out = tandem_in(&dir, &[command, "big.toml"]);
+        refused(
+            &out,
+            &[
+                "big.toml:10:",
+                "task \"t\": agent \"robot\" execution mode 1: mean 1e13 is out of range [0, 86400] s",
+            ],
+        );
+    }
+}
+
+#[test]
+fn a_tick_of_1e300_is_refused() {
+    let out = tandem_in(
+        Path::new(ROOT),
+        &["schedule", "tasks/case1.toml", "--tick", "1e-300"],
+    );
+    refused(&out, &["--tick 1e-300 is out of range [0.001, 60] s"]);
+    let out = tandem_in(
+        Path::new(ROOT),
+        &["schedule", "tasks/case1.toml", "--tick", "61"],
+    );
+    refused(&out, &["--tick 61 is out of range [0.001, 60] s"]);
+}
+
+#[test]
+fn a_lambda_of_1e15_is_refused() {
+    let out = tandem_in(
+        Path::new(ROOT),
+        &["schedule", "tasks/case1.toml", "--lambda", "1e15"],
+    );
+    refused(&out, &["--lambda 1e15 is out of range [0, 1000000]"]);
+}
+
+#[test]
+fn a_study_budget_of_1e300_ms_is_refused() {
+    let dir = scratch("budget-1e300");
+    let out = tandem_in(&dir, &["study", "--budget-ms", "1e300", "--quiet"]);
+    refused(
+        &out,
+        &["--budget-ms 1e300 is out of range [0.1, 3600000] ms"],
+    );
+    let out = tandem_in(&dir, &["study", "--node-limit", "1000000000", "--quiet"]);
+    refused(
+        &out,
+        &["--node-limit 1000000000 is out of range [0, 1e8] nodes"],
+    );
+    let out = tandem_in(&dir, &["study", "--dist-seeds", "0", "--quiet"]);
+    refused(&out, &["--dist-seeds 0 is out of range [1, 10000] seeds"]);
+    assert!(!dir.join("study").exists(), "nothing was run");
+}
+
+#[test]
+fn method_settings_out_of_range_are_refused() {
+    for (method, phrase) in [
+        (
+            "cobos:rollout=1000000000000",
+            "rollout 1000000000000 is out of range [0, 4096] samples",
+        ),
+        (
+            "cobos:margin=nan",
+            "margin NaN is out of range [0, 86400] ticks",
+        ),
+        (
+            "cobos:lambda=2e6",
+            "lambda 2000000 is out of range [0, 1000000]",
+        ),
+        (
+            "cobos:estimate=q100",
+            "estimate q 100 is out of range [0.1, 99.9] %",
+        ),
+        ("cobos:rollout=-1", "rollout=-1 is not a whole number"),
+    ] {
+        let out = tandem_in(Path::new(ROOT), &["simulate", "case:1", "--method", method]);
+        refused(&out, &[&format!("method \"{method}\""), phrase]);
+    }
+}
+
+/// The header of a journal, with `policy` as its policy object.
+fn journal_with_policy(policy: &str) -> String {
+    let set = serde_json::to_string(&one_task("3")).expect("a JSON string");
+    format!(
+        "{{\"header\":{{\"format\":\"tandem-journal/1\",\"world\":\"twin\",\"seed\":0,\
+         \"policy\":{policy},\"task_set\":{set}}}}}\n\
+         {{\"update\":{{\"now\":0.0,\"events\":[],\"commands\":[{{\"command\":\"assign\",\
+         \"task\":\"t\",\"agent\":\"robot\"}}],\"wake_at\":null}}}}\n"
+    )
+}
+
+#[test]
+fn a_journal_header_with_absurd_policy_numbers_is_refused_at_its_line() {
+    let dir = scratch("journal-policy");
+    let policy = |budget: &str, nodes: &str, samples: &str| {
+        format!(
+            "{{\"name\":\"cobos\",\"lambda\":1.0,\"tick\":1.0,\"budget_ms\":{budget},\
+             \"node_limit\":{nodes},\"replan_on_overrun\":true,\"dispatch\":{{\"rule\":\"rollout\",\
+             \"samples\":{samples},\"candidates\":6,\"margin\":1.0}},\"rollout_seed\":0}}"
+        )
+    };
+    let good = journal_with_policy(&policy("100.0", "10000", "8"));
+    std::fs::write(dir.join("good.jsonl"), &good).expect("write");
+    let out = tandem_in(&dir, &["replay", "good.jsonl"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (name, text, phrase) in [
+        (
+            "samples",
+            policy("100.0", "10000", "1000000000000"),
+            "samples 1000000000000 is out of range [0, 4096] samples",
+        ),
+        (
+            "budget",
+            policy("1e300", "10000", "8"),
+            "budget_ms 1e300 is out of range [0.1, 3600000] ms",
+        ),
+        (
+            "nodes",
+            policy("100.0", "1000000000000000000", "8"),
+            "node_limit 1000000000000000000 is out of range [0, 1e8] nodes",
+        ),
+    ] {
+        let file = format!("{name}.jsonl");
+        std::fs::write(dir.join(&file), journal_with_policy(&text)).expect("write");
+        let out = tandem_in(&dir, &["replay", &file]);
+        refused(&out, &[&format!("{file}:1: the header's policy: "), phrase]);
+    }
+    // An update's time is checked too.
+    let late = good.replace("\"now\":0.0", "\"now\":1e300");
+    std::fs::write(dir.join("late.jsonl"), late).expect("write");
+    let out = tandem_in(&dir, &["replay", "late.jsonl"]);
+    refused(
+        &out,
+        &["late.jsonl:2: now 1e300 is out of range [0, 1e7] s"],
+    );
+}
+
+#[test]
+fn a_cell_config_with_infinite_guard_limits_is_refused_at_its_line() {
+    let dir = scratch("cell-inf");
+    let cell = std::fs::read_to_string(Path::new(ROOT).join("assets/cell.toml"))
+        .expect("the shipped cell config")
+        .replace(
+            "workspace_max = [2.5, 2.0, 2.2]",
+            "workspace_max = [inf, 2.0, 2.2]",
+        );
+    std::fs::write(dir.join("cell.toml"), cell).expect("write");
+    // A --cell given is checked even when the episode would not need it.
+    let out = tandem_in(
+        &dir,
+        &["run", "--cell", "cell.toml", "--no-rrd", "--no-journal"],
+    );
+    refused(
+        &out,
+        &["cell.toml:20: [tracking.guard] workspace_max x inf is out of range [-100, 100] m"],
+    );
+}
+
+#[test]
+fn flags_of_tandem_run_out_of_range_are_refused() {
+    let dir = scratch("run-flags");
+    for (args, phrase) in [
+        (
+            vec!["--max-time", "1e9"],
+            "--max-time 1e9 is out of range [0.001, 86400] s",
+        ),
+        (
+            vec!["--reaches-per-minute", "inf"],
+            "--reaches-per-minute inf is out of range [0, 60] per minute",
+        ),
+        (
+            vec!["--arm", "ideal:fail-at=1e300"],
+            "--arm ideal:fail-at 1e300 is out of range [0, 86400] s",
+        ),
+    ] {
+        let mut all = vec!["run", "--no-rrd", "--no-journal"];
+        all.extend(args);
+        refused(&tandem_in(&dir, &all), &[phrase]);
+    }
+}
+
+// ---- inside the ranges the answers are right --------------------------------------------
+
+/// `tandem schedule FILE --json ARGS` in `dir`, which must succeed.
+fn schedule_json(dir: &Path, file: &str, args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["schedule", file, "--json"];
+    all.extend(args);
+    let out = tandem_in(dir, &all);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn phases_of_a_day_schedule_and_the_makespan_is_three_days() {
+    let dir = scratch("a-day");
+    let day = "version = 1\nname = \"days\"\nagents = [\"robot\", \"human\"]\n\
+        resources = [\"area\"]\n[defaults]\nresources = { execution = [\"area\"] }\n\
+        [[task]]\nid = \"a\"\nagents = [\"robot\"]\n[task.duration.robot]\n\
+        preparation = 86400\nexecution = 86400\ncompletion = 86400\n\
+        [[task]]\nid = \"b\"\nagents = [\"human\"]\n[task.duration.human]\n\
+        preparation = [{ mean = 86400, std = 86400, weight = 1 }]\nexecution = 1\ncompletion = 1\n";
+    std::fs::write(dir.join("days.toml"), day).expect("write");
+    let json = schedule_json(&dir, "days.toml", &[]);
+    assert_eq!(json["status"], "optimal", "{json}");
+    // The human's long preparation overlaps the robot's; their executions share the area.
+    assert_eq!(json["makespan"], 3 * 86_400, "{json}");
+    // At the finest tick the same job is a million times more ticks, and still exact.
+    let json = schedule_json(&dir, "days.toml", &["--tick", "0.001", "--lambda", "0"]);
+    assert_eq!(json["status"], "optimal", "{json}");
+    assert_eq!(json["makespan"], 3 * 86_400_000_i64, "{json}");
+}
+
+#[test]
+fn a_lambda_of_1e6_gives_the_exact_objective() {
+    let dir = scratch("lambda-1e6");
+    // One human task, rejected half the time, of 1 + 2 + 3 s: the objective is the makespan
+    // (6) plus 1e6 * 0.5 * 6 = 3e6, in integers and not wrapped.
+    let text = "version = 1\nname = \"l\"\nagents = [\"human\"]\n[[task]]\nid = \"h\"\n\
+        agents = [\"human\"]\nreject = { human = 0.5 }\n[task.duration.human]\n\
+        preparation = 1\nexecution = 2\ncompletion = 3\n";
+    std::fs::write(dir.join("l.toml"), text).expect("write");
+    let json = schedule_json(&dir, "l.toml", &["--lambda", "1000000"]);
+    assert_eq!(json["status"], "optimal", "{json}");
+    assert_eq!(json["objective"], 3_000_006.0, "{json}");
+    // On the paper's case 6 (allocatable tasks) the largest lambda keeps every allocatable
+    // task with the robot where the worker would reject it, and the objective is the
+    // validator's.
+    let json = schedule_json(
+        Path::new(ROOT),
+        "tasks/case6.toml",
+        &["--lambda", "1000000"],
+    );
+    let set = task::load(&Path::new(ROOT).join("tasks/case6.toml")).expect("case 6");
+    let params = PlanParams {
+        lambda: 1e6,
+        ..PlanParams::default()
+    };
+    let problem = Problem::new(&set, &params).expect("problem");
+    let schedule = schedule_from_json(&problem, &json);
+    let eval = validate(&problem, &schedule).expect("valid");
+    let objective = json["objective"].as_f64().expect("objective");
+    assert_eq!(objective, Problem::units_to_ticks(eval.objective), "{json}");
+    assert!(objective >= eval.makespan as f64, "{json}");
+}
+
+#[test]
+fn in_range_numbers_whose_objective_would_overflow_are_refused_not_wrapped() {
+    let dir = scratch("too-large");
+    // Phases of a day at a millisecond tick, rejected every time, at the largest lambda:
+    // 1e6 * 1e6 units per tick over 2.6e8 ticks cannot be counted in 64 bits.
+    let text = "version = 1\nname = \"big\"\nagents = [\"human\"]\n[[task]]\nid = \"h\"\n\
+        agents = [\"human\"]\nreject = { human = 1 }\n[task.duration.human]\n\
+        preparation = 86400\nexecution = 86400\ncompletion = 86400\n";
+    std::fs::write(dir.join("big.toml"), text).expect("write");
+    let out = tandem_in(
+        &dir,
+        &[
+            "schedule", "big.toml", "--tick", "0.001", "--lambda", "1000000",
+        ],
+    );
+    refused(
+        &out,
+        &["big.toml: the objective could reach", "use a coarser tick"],
+    );
+    // A coarser tick counts it exactly.
+    let json = schedule_json(&dir, "big.toml", &["--tick", "1", "--lambda", "1000000"]);
+    assert_eq!(json["objective"], 259_200.0 + 1e6 * 259_200.0, "{json}");
+}
+
+#[test]
+fn the_edges_of_the_flag_ranges_are_accepted() {
+    let root = Path::new(ROOT);
+    for tick in ["0.001", "60"] {
+        let json = schedule_json(root, "tasks/case1.toml", &["--tick", tick]);
+        assert!(
+            ["optimal", "feasible"].contains(&json["status"].as_str().expect("status")),
+            "{json}"
+        );
+    }
+    let dir = scratch("edges");
+    let out = tandem_in(
+        &dir,
+        &[
+            "study",
+            "--cases",
+            "1",
+            "--methods",
+            "cobos",
+            "--dist-seeds",
+            "1",
+            "--schedule-seeds",
+            "1",
+            "--budget-ms",
+            "3600000",
+            "--node-limit",
+            "100000000",
+            "--quiet",
+            "--out",
+            "s",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = tandem_in(
+        root,
+        &[
+            "simulate",
+            "case:1",
+            "--method",
+            "cobos:rollout=4096:margin=86400",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

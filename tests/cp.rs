@@ -1,7 +1,7 @@
 //! The CP solver against hand-computed optima, the frozen past and the time limit.
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use tandem::scheduler::cp::CpSolver;
 use tandem::scheduler::{
@@ -290,20 +290,83 @@ fn small_random_instances_are_solved_to_optimality() {
 }
 
 #[test]
-fn time_limit_is_respected() {
+fn the_time_limit_stops_the_search_and_says_so() {
+    use tandem::scheduler::Ended;
     let ts = random_set(30, 11);
     let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
-    let limit = Duration::from_millis(20);
-    let t0 = Instant::now();
-    let sol = solve(&problem, limit);
-    let elapsed = t0.elapsed();
-    // It stops instead of searching on; how closely it meets the limit is measured by
-    // `tandem bench solver --solver cp`, not asserted here.
-    assert!(elapsed < limit + Duration::from_secs(2), "took {elapsed:?}");
-    assert!(matches!(
-        sol.status,
-        Status::Feasible | Status::Unknown | Status::Optimal
-    ));
+    // No time at all: the model is not even built, nothing is claimed, and the solve says the
+    // clock ended it.
+    let none = solve(&problem, Duration::ZERO);
+    assert_eq!(none.status, Status::Unknown);
+    assert!(none.schedule.is_none());
+    assert!(
+        matches!(none.ended, Ended::WallCap { .. }),
+        "{:?}",
+        none.ended
+    );
+    assert!(none.bound <= optimal_objective(&ts));
+    // With an incumbent and no time, the incumbent comes back unproven (or proven by the
+    // root bound alone), never lost.
+    let warm = tandem::scheduler::repair::serial(&problem, None).expect("a serial schedule");
+    let objective = validate(&problem, &warm).expect("valid").objective;
+    let kept = CpSolver.solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::ZERO,
+            incumbent: Some(warm),
+            ..Default::default()
+        },
+    );
+    check(&problem, &kept);
+    assert_eq!(kept.objective, Some(objective));
+    assert!(matches!(kept.status, Status::Feasible | Status::Optimal));
+    // A small job with time to spare is proven, and the search says it ran to its end.
+    let small = Problem::new(&random_set(6, 11), &params(1.0)).expect("valid problem");
+    let done = optimal(&small);
+    assert_eq!(done.ended, Ended::Complete);
+}
+
+/// The best objective the exact search finds for `ts` in 100 000 nodes (any schedule's
+/// objective bounds the CP model's lower bound from above).
+fn optimal_objective(ts: &TaskSet) -> i64 {
+    let problem = Problem::new(ts, &params(1.0)).expect("valid problem");
+    let sol = tandem::scheduler::exact::ExactSearch::default().solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::from_secs(60),
+            node_limit: Some(100_000),
+            ..Default::default()
+        },
+    );
+    sol.objective.expect("a schedule")
+}
+
+#[test]
+fn an_incumbent_at_the_root_bound_is_optimal_without_a_search() {
+    // One robot task, no shared area: the serial schedule is optimal and equals the root
+    // bound, and the model with "better than the incumbent" has nothing left (huub's lowering
+    // used to panic on that empty objective).
+    let ts = TaskSet {
+        resources: vec![],
+        tasks: vec![Task {
+            resources: [vec![], vec![], vec![]],
+            ..task("t", vec![opt(ROBOT, [1.0, 3.0, 1.0], 0.0)], vec![], vec![])
+        }],
+        ..set(vec![])
+    };
+    let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
+    let warm = tandem::scheduler::repair::serial(&problem, None).expect("a serial schedule");
+    let sol = CpSolver.solve(
+        &problem,
+        &SolveSettings {
+            time_limit: Duration::from_secs(10),
+            incumbent: Some(warm),
+            ..Default::default()
+        },
+    );
+    check(&problem, &sol);
+    assert_eq!(sol.status, Status::Optimal);
+    assert_eq!(sol.objective, Some(5 * OBJECTIVE_SCALE));
 }
 
 /// A deterministic random job: two agents, one shared area, some allocatable tasks, a sparse

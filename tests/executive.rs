@@ -335,6 +335,7 @@ impl Solver for Slow {
             solve_time: settings.time_limit + Duration::from_millis(5),
             solver: "slow",
             stats: SearchStats::default(),
+            ended: tandem::scheduler::Ended::WallCap { at: 0 },
         }
     }
 }
@@ -409,12 +410,23 @@ fn after_a_failed_solve_the_last_valid_plan_is_kept_or_repaired() {
             },
         ));
     }
-    // Time moves past the plan; the solver fails from now on.
-    let d = exec.update(1.0, &events).expect("second update");
+    exec.update(0.0, &events).expect("the phases start");
+    // At 3 s "a" is still in its preparation, planned to end at 2 s: an overrun, so the
+    // policy re-solves, and the solver fails from now on.
+    exec.update(3.0, &[]).expect("an update after the overrun");
     let stats = exec.policy().stats();
-    assert!(stats.failed_solves >= 1 || d.commands.is_empty());
-    let kept = exec.policy().plan().expect("a plan survives");
-    // Kept or repaired in the same allocation.
+    assert_eq!(stats.solve_ms.len(), 2, "the overrun made a second solve");
+    assert_eq!(stats.failed_solves, 1);
+    // The first plan had "a" executing from 2 s, in the past now: it no longer fits, so the
+    // policy fell back on it repaired in its own order (the greedy fallback).
+    assert_eq!(stats.greedy_fallbacks, 1);
+    let kept = exec.policy().plan().expect("a plan survives").clone();
+    let problem = Cobos::new(CobosConfig::default())
+        .problem(exec.job())
+        .expect("the job's problem");
+    tandem::scheduler::validate(&problem, &kept).expect("the repaired plan fits the job now");
+    assert!(kept.tasks[0].execution_start >= 3, "{kept:?}");
+    // Repaired in the same allocation.
     for t in 0..3 {
         assert_eq!(kept.tasks[t].agent, plan.tasks[t].agent);
     }
@@ -445,7 +457,33 @@ fn bad_events_are_refused_with_a_reason() {
     let err = exec.update(0.5, &[]).expect_err("time runs backwards");
     assert!(matches!(err, ExecError::TimeWentBack { .. }));
     let err = exec.update(f64::NAN, &[]).expect_err("NaN time");
-    assert!(matches!(err, ExecError::TimeWentBack { .. }));
+    assert_eq!(
+        err,
+        ExecError::OutOfRange("now NaN is out of range [0, 1e7] s".into())
+    );
+    let err = exec
+        .update(1e300, &[])
+        .expect_err("a time past any episode");
+    assert_eq!(
+        err,
+        ExecError::OutOfRange("now 1e300 is out of range [0, 1e7] s".into())
+    );
+    let err = exec
+        .update(
+            1.0,
+            &[at(
+                -1.0,
+                Event::Rejected {
+                    task: 1,
+                    agent: HUMAN,
+                },
+            )],
+        )
+        .expect_err("an event before the episode");
+    assert_eq!(
+        err,
+        ExecError::OutOfRange("event time -1 is out of range [0, 1e7] s".into())
+    );
     let err = exec
         .update(
             2.0,
@@ -653,11 +691,19 @@ fn a_task_is_available_once_its_predecessors_have_started() {
 /// Drives an executive over `set` with a scripted world that accepts every offer and runs each
 /// task 1 s a phase, writing the journal to `path`; returns the commands it gave.
 fn journalled_run(set: &TaskSet, path: &std::path::Path) -> Vec<Command> {
+    journalled_run_with(
+        set,
+        path,
+        CobosConfig {
+            node_limit: Some(2_000),
+            ..CobosConfig::default()
+        },
+    )
+}
+
+/// [`journalled_run`] under the policy `config`.
+fn journalled_run_with(set: &TaskSet, path: &std::path::Path, config: CobosConfig) -> Vec<Command> {
     use tandem::executive::journal::{FORMAT, Header, JournalWriter, PolicySpec};
-    let config = CobosConfig {
-        node_limit: Some(2_000),
-        ..CobosConfig::default()
-    };
     let header = Header {
         format: FORMAT.into(),
         world: "scripted".into(),
@@ -788,4 +834,135 @@ fn a_journal_replays_to_the_same_commands_and_a_changed_one_is_caught_at_its_lin
         }
         other => panic!("expected an unknown-task error, got {other:?}"),
     }
+}
+
+/// Runs `f` while every core but none of the test's own work spins: the replay must give the
+/// same commands on a loaded machine, where any solve bound by the clock would stop earlier.
+fn with_machine_loaded<T>(f: impl FnOnce() -> T) -> T {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let stop = AtomicBool::new(false);
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    std::thread::scope(|scope| {
+        for _ in 0..cores {
+            scope.spawn(|| {
+                let mut x = 0u64;
+                while !stop.load(Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            });
+        }
+        let out = f();
+        stop.store(true, Ordering::Relaxed);
+        out
+    })
+}
+
+/// How the journal's solves ended: (wall-capped, node-limited, complete).
+fn solve_ends(log: &tandem::executive::journal::Journal) -> (usize, usize, usize) {
+    use tandem::executive::journal::EndedRecord;
+    let all: Vec<EndedRecord> = log
+        .updates
+        .iter()
+        .flat_map(|(_, u)| u.solves.iter().flatten().map(|s| s.ended))
+        .collect();
+    let count = |e: EndedRecord| all.iter().filter(|&&x| x == e).count();
+    (
+        count(EndedRecord::WallCap),
+        count(EndedRecord::NodeLimit),
+        count(EndedRecord::Complete),
+    )
+}
+
+/// A journal whose solves the clock stopped (a 1 ms budget, no node limit) replays to the
+/// same commands, each solve stopping at the node it stopped at, on a loaded machine.
+#[test]
+fn a_replay_stops_each_solve_where_the_clock_stopped_it_even_on_a_loaded_machine() {
+    use tandem::executive::journal;
+    // The solver benchmark's random 40-task jobs: their first plans take a few milliseconds
+    // (median 2.5 ms, p90 36 ms in docs/scheduler.md), so a 1 ms budget cuts most of them.
+    let groups = tandem::bench::default_groups(&[40], 6, 0);
+    let sets = &groups.last().expect("the random group").sets;
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal-wall");
+    let config = CobosConfig {
+        budget: Duration::from_millis(1),
+        node_limit: None,
+        ..CobosConfig::default()
+    };
+    let mut capped = 0;
+    for (k, set) in sets.iter().enumerate() {
+        let path = dir.join(format!("random40-{k}.jsonl"));
+        let given = journalled_run_with(set, &path, config.clone());
+        let log = journal::read(&path).expect("reads back");
+        capped += solve_ends(&log).0;
+        let result =
+            with_machine_loaded(|| journal::replay(&path, &log, |_, _| {})).expect("replays");
+        assert_eq!(result.divergence, None, "{}", path.display());
+        assert_eq!(result.commands, given.len());
+    }
+    eprintln!("{capped} solves were stopped by the 1 ms budget and replayed to their node");
+    assert!(capped > 0, "some solve must have hit the 1 ms budget");
+}
+
+/// A replay does not use the recorded wall budget: the same journal with its budget cut to
+/// 1 ms replays the same, since every solve ended on its node limit or ran to its end.
+#[test]
+fn a_replay_under_a_1_ms_budget_matches_its_journal() {
+    use tandem::executive::journal;
+    let set = tandem::task::generate::case(6, 0).expect("case 6");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal-1ms");
+    let path = dir.join("case6.jsonl");
+    // The twin's policy: 10 000 nodes a solve, the clock only a safety cap.
+    let given = journalled_run_with(&set, &path, CobosConfig::default());
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let (header, rest) = text.split_once('\n').expect("a header line");
+    assert!(header.contains("\"budget_ms\":10000.0"), "{header}");
+    let cut = dir.join("case6-1ms.jsonl");
+    std::fs::write(
+        &cut,
+        format!(
+            "{}\n{rest}",
+            header.replace("\"budget_ms\":10000.0", "\"budget_ms\":1.0")
+        ),
+    )
+    .expect("writes");
+    let log = journal::read(&cut).expect("reads back");
+    assert_eq!(log.header.policy.budget_ms, 1.0);
+    let (capped, limited, complete) = solve_ends(&log);
+    assert_eq!(capped, 0);
+    assert!(limited + complete > 0);
+    let result = with_machine_loaded(|| journal::replay(&cut, &log, |_, _| {})).expect("replays");
+    assert_eq!(result.divergence, None);
+    assert_eq!(result.commands, given.len());
+
+    // A solve recorded as stopping at another node is caught, with the solves named.
+    let (index, line) = rest
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.contains("\"solver\":\"exact\""))
+        .expect("an exact solve");
+    let nodes: String = line
+        .split("\"nodes\":")
+        .nth(1)
+        .expect("a node count")
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    let bumped = line.replacen(
+        &format!("\"nodes\":{nodes}"),
+        &format!("\"nodes\":{}", nodes.parse::<u64>().expect("a number") + 1),
+        1,
+    );
+    let lines: Vec<&str> = rest
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == index { bumped.as_str() } else { l })
+        .collect();
+    let tampered = dir.join("case6-nodes.jsonl");
+    std::fs::write(&tampered, format!("{header}\n{}\n", lines.join("\n"))).expect("writes");
+    let log = journal::read(&tampered).expect("reads back");
+    let result = journal::replay(&tampered, &log, |_, _| {}).expect("replays");
+    let d = result.divergence.expect("the changed node count is caught");
+    // Line 1 is the header.
+    assert_eq!(d.line, index + 2);
+    assert!(d.solves.is_some(), "{d:?}");
 }

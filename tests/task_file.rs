@@ -360,19 +360,19 @@ bad!(
     reject_above_1,
     edit("human = 0.25", "human = 1.5"),
     Some("15:20"),
-    "reject probability for \"human\" is 1.5, it must be between 0 and 1"
+    "task \"t01\": reject probability for \"human\" 1.5 is out of range [0, 1]"
 );
 bad!(
     reject_negative,
     edit("human = 0.25", "human = -0.1"),
     Some("15:20"),
-    "it must be between 0 and 1"
+    "reject probability for \"human\" -0.1 is out of range [0, 1]"
 );
 bad!(
     reject_nan,
     edit("human = 0.25", "human = nan"),
     Some("15:20"),
-    "is NaN, it must be between 0 and 1"
+    "\"human\" NaN is out of range [0, 1]"
 );
 bad!(
     reject_undeclared_agent,
@@ -422,13 +422,13 @@ bad!(
     negative_duration,
     edit("preparation = 5.0", "preparation = -5.0"),
     Some("24:15"),
-    "duration is -5, it must be >= 0"
+    "task \"t01\": agent \"human\" preparation: duration -5 is out of range [0, 86400] s"
 );
 bad!(
     nan_duration,
     edit("execution = 4.0", "execution = nan"),
     Some("25:13"),
-    "duration is NaN, it must be a finite number"
+    "execution: duration NaN is out of range [0, 86400] s"
 );
 bad!(
     inf_duration,
@@ -437,31 +437,31 @@ bad!(
         "completion = inf\n[task.duration.human]"
     ),
     Some("22:14"),
-    "duration is inf, it must be a finite number"
+    "completion: duration inf is out of range [0, 86400] s"
 );
 bad!(
     inf_mean,
     edit("{ mean = 9.0,", "{ mean = inf,"),
     Some("20:12"),
-    "execution mode 2: mean is inf, it must be a finite number"
+    "execution mode 2: mean inf is out of range [0, 86400] s"
 );
 bad!(
     negative_mean,
     edit("{ mean = 3.0,", "{ mean = -3.0,"),
     Some("19:12"),
-    "mode 1: mean is -3, it must be >= 0"
+    "mode 1: mean -3 is out of range [0, 86400] s"
 );
 bad!(
     negative_std,
     edit("std = 0.6", "std = -0.6"),
     Some("19:23"),
-    "mode 1: std is -0.6, it must be >= 0"
+    "mode 1: std -0.6 is out of range [0, 86400] s"
 );
 bad!(
     zero_weight,
     edit("weight = 0.2", "weight = 0"),
     Some("20:37"),
-    "mode 2: weight is 0, it must be > 0"
+    "mode 2: weight 0 is out of range (0, 1]"
 );
 bad!(
     weights_not_summing_to_1,
@@ -502,7 +502,7 @@ bad!(
     zero_size,
     edit("[0.064, 0.032, 0.019]", "[0.064, 0, 0.019]"),
     Some("49:16"),
-    "size has 0, every value must be > 0"
+    "block \"b00\": size y 0 is out of range [0.001, 1] m"
 );
 bad!(
     short_size,
@@ -520,7 +520,7 @@ bad!(
     inf_goal,
     edit("[0.50, 0.00, 0.0, 1.5708]", "[0.50, 0.00, inf, 1.5708]"),
     Some("52:21"),
-    "goal has inf, every value must be a finite number"
+    "block \"b00\": goal z inf is out of range [-5, 5] m"
 );
 bad!(
     bad_block_id,
@@ -542,3 +542,125 @@ bad!(
     None,
     "missing key \"agents\""
 );
+
+// --- ranges (crates/core/src/limits.rs; docs/task-file.md, "Ranges") ---
+bad!(
+    duration_above_a_day,
+    edit("preparation = 5.0", "preparation = 86400.001"),
+    Some("24:15"),
+    "task \"t01\": agent \"human\" preparation: duration 86400.001 is out of range [0, 86400] s"
+);
+bad!(
+    mean_of_1e13_seconds,
+    edit("{ mean = 9.0,", "{ mean = 1e13,"),
+    Some("20:12"),
+    "execution mode 2: mean 1e13 is out of range [0, 86400] s"
+);
+bad!(
+    std_above_a_day,
+    edit("std = 0.6", "std = 1e9"),
+    Some("19:23"),
+    "mode 1: std 1e9 is out of range [0, 86400] s"
+);
+bad!(
+    weight_above_1,
+    edit("weight = 0.2", "weight = 1.5"),
+    Some("20:37"),
+    "mode 2: weight 1.5 is out of range (0, 1]"
+);
+bad!(
+    block_larger_than_a_metre,
+    edit("[0.064, 0.032, 0.019]", "[0.064, 0.032, 2]"),
+    Some("49:23"),
+    "block \"b00\": size z 2 is out of range [0.001, 1] m"
+);
+bad!(
+    block_start_off_the_table,
+    edit("[0.45, -0.30, 0.0, 0.0]", "[6.0, -0.30, 0.0, 0.0]"),
+    Some("51:10"),
+    "block \"b00\": start x 6 is out of range [-5, 5] m"
+);
+bad!(
+    yaw_beyond_a_turn,
+    edit("1.5708]", "7.0]"),
+    Some("52:26"),
+    "block \"b00\": goal yaw 7 is out of range [-6.283185307179586, 6.283185307179586] rad"
+);
+
+/// GOOD with `n` resources declared.
+fn with_resources(n: usize) -> String {
+    let names: Vec<String> = std::iter::once("\"area\"".to_string())
+        .chain(std::iter::once("\"storage\"".to_string()))
+        .chain((2..n).map(|k| format!("\"r{k}\"")))
+        .collect();
+    edit(
+        "resources = [\"area\", \"storage\"]",
+        &format!("resources = [{}]", names.join(", ")),
+    )
+}
+
+#[test]
+fn at_most_64_resources() {
+    let path = write_case("resources-64", &with_resources(64));
+    let out = check(&path);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    expect_error(
+        "resources-65",
+        &with_resources(65),
+        Some("5:13"),
+        "resources 65 is out of range [0, 64]",
+    );
+}
+
+#[test]
+fn at_most_1000_tasks() {
+    let task = |k: usize| {
+        format!(
+            "[[task]]\nid = \"x{k}\"\nagents = [\"robot\"]\n[task.duration.robot]\n\
+             preparation = 1\nexecution = 1\ncompletion = 1\n"
+        )
+    };
+    let head = "version = 1\nname = \"many\"\nagents = [\"robot\"]\n";
+    let file = |n: usize| format!("{head}{}", (0..n).map(task).collect::<String>());
+    let path = write_case("tasks-1000", &file(1000));
+    let out = check(&path);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The 1001st table is blamed: line 4 + 1000 tables of 7 lines.
+    expect_error(
+        "tasks-1001",
+        &file(1001),
+        Some("7004:1"),
+        "[[task]] tables 1001 is out of range [0, 1000]",
+    );
+}
+
+#[test]
+fn the_edges_of_every_range_load() {
+    let text = edit("preparation = 5.0", "preparation = 86400")
+        .replace("{ mean = 9.0, std = 5.4,", "{ mean = 86400, std = 86400,")
+        .replace("human = 0.25", "human = 1")
+        .replace("[0.064, 0.032, 0.019]", "[1, 0.001, 1]")
+        .replace("[0.45, -0.30, 0.0, 0.0]", "[5, -5, 5, -6.283185307179586]")
+        .replace(
+            "[0.50, 0.00, 0.0, 1.5708]",
+            "[-5, 5, -5, 6.283185307179586]",
+        );
+    let path = write_case("edges", &text);
+    let out = check(&path);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -13,6 +13,7 @@ use tandem::human::recorded::{RecordedSource, Recording};
 use tandem::human::wire::TrackerSample;
 use tandem::human::{HandSource, TrackingConfig};
 use tandem::twin::{Human, TwinConfig, run_episode_with};
+use tandem::viz::meshes::PandaMeshes;
 use tandem::viz::{Recorder, Sink};
 
 /// The entities a recording must hold, by path.
@@ -25,14 +26,26 @@ const EXPECTED: &[&str] = &[
     "cell/table",
     "cell/zones/assembly_area",
     "cell/zones/shared_storage",
+    "cell/zones/shared_storage/label",
+    "cell/robot/panda_link4/visual/panda_link4",
+    "cell/robot/panda_link4/visual/panda_link4/shape0",
     "cell/tcp_path",
     "schedule/gantt/plan",
+    "schedule/gantt/plan_outline",
+    "schedule/gantt/plan_labels",
     "schedule/gantt/actual",
+    "schedule/gantt/actual_labels",
     "schedule/gantt/now",
+    "schedule/gantt/now_label",
+    "schedule/gantt/lanes",
+    "schedule/gantt/axis",
+    "schedule/gantt/axis_labels",
+    "schedule/gantt/legend",
     "schedule/graph",
     "plots/predicted_makespan_s",
     "plots/solve_ms",
     "plots/separation_m",
+    "plots/clearance_m",
     "plots/joint_limit_use",
     "events",
 ];
@@ -56,10 +69,20 @@ fn passing_hand() -> Recording {
 }
 
 fn record_one_brick(path: &Path, journal: &Path) -> (Vec<String>, f64) {
+    record_one_brick_with(path, journal, None)
+}
+
+fn record_one_brick_with(
+    path: &Path,
+    journal: &Path,
+    meshes: Option<PandaMeshes>,
+) -> (Vec<String>, f64) {
     let mut set = tandem::task::load(Path::new("tasks/wall-robot.toml")).expect("loads");
     set.tasks.retain(|t| t.id == "t00");
     let mut source = RecordedSource::new(passing_hand(), TrackingConfig::default());
-    let mut recorder = Recorder::new(&Sink::File(path.to_path_buf()), "one brick").expect("opens");
+    let mut recorder = Recorder::new(&Sink::File(path.to_path_buf()), "one brick")
+        .expect("opens")
+        .with_panda_meshes(meshes);
     let config = TwinConfig {
         journal: Some(journal.to_path_buf()),
         ..TwinConfig::default()
@@ -184,11 +207,26 @@ fn an_episode_recording_holds_the_cell_schedule_plots_and_log_and_its_journal_re
         timelines.contains(&"sim_time") && timelines.contains(&"step"),
         "{link}"
     );
+    // The SDK's wall-clock timeline is off: it says when the file was written, nothing more.
+    for (k, v) in entities {
+        let timelines = v["timelines"].as_array().expect("timelines");
+        assert!(
+            !timelines.iter().any(|t| t == "log_time"),
+            "{k} is on log_time: {v}"
+        );
+    }
+    // The Panda is drawn from its link primitives, statically, not from its collision capsules.
     assert!(
-        entities
-            .iter()
-            .any(|(k, v)| k.starts_with("cell/robot/panda_link4/shape") && v["static"] == true),
-        "no static shape under panda_link4"
+        entities.iter().any(|(k, v)| {
+            k.starts_with("cell/robot/panda_link4/visual/panda_link4/shape") && v["static"] == true
+        }),
+        "no static visual shape under panda_link4"
+    );
+    assert!(
+        !entities
+            .keys()
+            .any(|k| k.starts_with("cell/robot/panda_link4/shape")),
+        "collision shapes are drawn"
     );
     // Thinned to about 30 Hz: far fewer pose rows than 1 kHz steps.
     let rows = link["rows"].as_u64().unwrap_or(0) as f64;
@@ -216,4 +254,73 @@ fn an_episode_recording_holds_the_cell_schedule_plots_and_log_and_its_journal_re
         );
     }
     assert!(!entities.contains_key("cell/robot/panda_link4"));
+}
+
+/// `$TANDEM_PANDA_MESHES` pointing at a folder without the meshes is a clear error that names
+/// the files it looked for, never a panic or a silent fallback.
+#[test]
+fn a_mesh_folder_without_the_panda_meshes_is_refused_with_what_it_needs() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("no_meshes");
+    std::fs::create_dir_all(dir.join("meshes/visual")).expect("mkdir");
+    std::fs::write(dir.join("meshes/visual/link0.dae"), "not collada").expect("write");
+    let e = PandaMeshes::find(&dir).expect_err("no meshes there");
+    let shown = e.to_string();
+    assert!(
+        shown.contains("link0.dae") && shown.contains("finger.dae"),
+        "{shown}"
+    );
+    assert!(shown.contains("TANDEM_PANDA_MESHES"), "{shown}");
+    let e = PandaMeshes::find(&dir.join("missing")).expect_err("not a folder");
+    assert!(e.to_string().contains("not a folder"), "{e}");
+    // A complete set of names with a broken file: the broken file is named.
+    for stem in [
+        "link0", "link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand", "finger",
+    ] {
+        std::fs::write(dir.join(format!("meshes/visual/{stem}.dae")), "<COLLADA").expect("write");
+    }
+    let e = PandaMeshes::find(&dir).expect_err("broken files");
+    assert!(e.to_string().contains(".dae"), "{e}");
+}
+
+/// With example-robot-data on disk (`scripts/fetch-example-robot-data.sh`, as CI runs it), the
+/// recording draws the Panda from its visual meshes, every link with its materials' colours.
+#[test]
+fn the_panda_is_drawn_from_its_visual_meshes_when_they_are_on_disk() {
+    let erd = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/erd");
+    if !erd.is_dir() {
+        println!(
+            "skipped: example-robot-data not fetched (run scripts/fetch-example-robot-data.sh)"
+        );
+        return;
+    }
+    let meshes = PandaMeshes::find(&erd).expect("the fetched meshes load");
+    assert!(
+        meshes.folder.ends_with("panda_description/meshes/visual"),
+        "{:?}",
+        meshes.folder
+    );
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join("one_brick_meshes.rrd");
+    let (logged, _) =
+        record_one_brick_with(&path, &dir.join("one_brick_meshes.jsonl"), Some(meshes));
+    for link in [
+        "panda_link0",
+        "panda_link4",
+        "panda_hand",
+        "panda_leftfinger",
+        "panda_rightfinger",
+    ] {
+        assert!(
+            logged
+                .iter()
+                .any(|l| l.contains(&format!("/visual/{link}/mesh"))),
+            "no mesh for {link}: {logged:?}"
+        );
+        assert!(
+            !logged
+                .iter()
+                .any(|l| l.contains(&format!("/visual/{link}/shape"))),
+            "{link} drawn from primitives as well"
+        );
+    }
 }

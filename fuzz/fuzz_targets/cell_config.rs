@@ -15,7 +15,10 @@ fuzz_target!(|data: &[u8]| {
     };
     let tracker = Pose::translation(0.1, 1.0, 0.3);
     let palm = config.calibration.palm(&tracker);
-    assert!(palm.translation.vector.iter().all(|x| x.is_finite()), "{config:?}");
+    assert!(
+        palm.translation.vector.iter().all(|x| x.is_finite()),
+        "{config:?}"
+    );
     let _ = config.calibration.tracker(&palm);
     let _ = config.guard.check_position(&palm);
     let _ = config.guard.check_speed(&tracker, &palm, 0.01);

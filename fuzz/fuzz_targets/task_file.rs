@@ -7,8 +7,8 @@
 use std::time::Duration;
 
 use libfuzzer_sys::fuzz_target;
-use rand_chacha::ChaCha8Rng;
 use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use tandem_core::scheduler::exact::ExactSearch;
 use tandem_core::scheduler::{
     self, PlanParams, Problem, SolveSettings, Solver, Status, brute::brute_force,
@@ -53,11 +53,17 @@ fuzz_target!(|data: &[u8]| {
     if let Some(schedule) = &solution.schedule
         && let Err(violations) = scheduler::validate(&problem, schedule)
     {
-        panic!("the exact search returned an invalid schedule: {}", violations[0]);
+        panic!(
+            "the exact search returned an invalid schedule: {}",
+            violations[0]
+        );
     }
     // Brute force is exponential: only a handful of tasks.
     if problem.tasks.len() <= 4 && matches!(solution.status, Status::Optimal | Status::Infeasible) {
         let brute = brute_force(&problem).map(|(objective, _)| objective);
-        assert_eq!(solution.objective, brute, "exact and brute-force optima differ");
+        assert_eq!(
+            solution.objective, brute,
+            "exact and brute-force optima differ"
+        );
     }
 });

@@ -114,9 +114,8 @@ pub struct SimulateArgs {
 /// `tandem run`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// The task file; the nine-brick wall by default.
-    #[arg(default_value = "tasks/wall.toml")]
-    pub file: PathBuf,
+    /// The task file; by default the nine-brick wall (tasks/wall.toml), built into the binary.
+    pub file: Option<PathBuf>,
     /// The robot builds the job alone (every task must allow the robot).
     #[arg(long)]
     pub robot_only: bool,
@@ -136,9 +135,10 @@ pub struct RunArgs {
     /// Give up after this much simulated time (s).
     #[arg(long, value_name = "SECONDS", default_value_t = 900.0)]
     pub max_time: f64,
-    /// The cell config: tracker calibration, pose checks, live address.
-    #[arg(long, value_name = "FILE", default_value = "assets/cell.toml")]
-    pub cell: PathBuf,
+    /// The cell config: tracker calibration, pose checks, live address (default:
+    /// assets/cell.toml, built into the binary).
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<PathBuf>,
     /// Write the rerun recording here.
     #[arg(long, value_name = "PATH", default_value = "episode.rrd", conflicts_with_all = ["connect", "no_rrd"])]
     pub rrd: PathBuf,
@@ -153,6 +153,11 @@ pub struct RunArgs {
     /// (per minute, at random times); the robot must evade each reach.
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub reaches_per_minute: f64,
+    /// How the robot keeps clear of the hand: evade (full speed, an evasion when the hand is
+    /// within the protective distance) or scale (speed scaled with the separation, a
+    /// protective stop at the protective distance of a robot at rest).
+    #[arg(long, value_enum, default_value = "evade")]
+    pub safety: SafetyArg,
     /// Also write the hand's poses as the tracker would have given them (CSV at 60 Hz,
     /// through the inverse of assets/cell.toml's calibration), for `--human recorded:PATH`.
     #[arg(long, value_name = "PATH")]
@@ -274,11 +279,12 @@ pub struct StudyArgs {
     /// Run part K of N (K from 0), e.g. --shard $SLURM_ARRAY_TASK_ID/8.
     #[arg(long, default_value = "0/1")]
     pub shard: String,
-    /// Wall-clock budget of one re-plan, in milliseconds.
-    #[arg(long, default_value_t = 100.0)]
+    /// Wall-clock cap of one re-plan, in milliseconds: a safety net behind --node-limit (the
+    /// study says how many re-plans it stopped).
+    #[arg(long, default_value_t = 10_000.0)]
     pub budget_ms: f64,
-    /// Search nodes per re-plan (0: no node limit); a node budget keeps results the same on
-    /// every machine.
+    /// Search nodes per re-plan (0: no node limit, and results depend on the machine); the
+    /// node limit ends each re-plan, so results are the same on every machine.
     #[arg(long, default_value_t = 10_000)]
     pub node_limit: u64,
     #[arg(long, value_enum, default_value = "reservation")]
@@ -296,6 +302,23 @@ pub struct StudyArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// The physics study instead: collaborative episodes of FILE (default tasks/wall.toml) in
+    /// the twin, one per seed (`--seeds`), written to --out as episodes.csv and summary.csv.
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "tasks/wall.toml")]
+    pub twin: Option<PathBuf>,
+    /// With --twin: seeds 0..N-1.
+    #[arg(long, default_value_t = 100)]
+    pub seeds: u64,
+    /// With --twin: robot-only episodes with this hand instead of the simulated worker
+    /// (recorded:PATH).
+    #[arg(long)]
+    pub human: Option<String>,
+    /// With --twin: simulated seconds after which an episode gives up.
+    #[arg(long, default_value_t = 300.0)]
+    pub max_time: f64,
+    /// With --twin: how the robot keeps clear of the hand (see `tandem run --help`).
+    #[arg(long, value_enum, default_value = "evade")]
+    pub safety: SafetyArg,
 }
 
 #[derive(Subcommand, Debug)]
@@ -345,5 +368,21 @@ pub(super) fn world_config(area: AreaArg, response: ResponseArg) -> crate::sim::
             ResponseArg::Uniform => crate::sim::Response::Uniform { min: 1, max: 10 },
         },
         ..Default::default()
+    }
+}
+
+/// `--safety`: the speed and separation monitor's mode.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SafetyArg {
+    Evade,
+    Scale,
+}
+
+impl SafetyArg {
+    pub fn mode(self) -> crate::twin::safety::SafetyMode {
+        match self {
+            SafetyArg::Evade => crate::twin::safety::SafetyMode::Evade,
+            SafetyArg::Scale => crate::twin::safety::SafetyMode::Scale,
+        }
     }
 }

@@ -9,8 +9,10 @@ use crate::twin::bench::{BenchError, Recording, TwinBench};
 use crate::twin::telemetry::Telemetry;
 use crate::{bench, task, viz};
 
+use super::error::count_in_range;
 use super::schedule::{check_lambda, solver_arg, time_limit_arg};
 use super::{CliError, SolverArgs};
+use crate::limits;
 
 impl From<BenchError> for CliError {
     fn from(e: BenchError) -> Self {
@@ -51,6 +53,8 @@ fn rrd_file(set: &task::TaskSet, seed: u64) -> Result<Box<dyn Recording>, String
 
 /// `tandem bench twin`: the 1 kHz cell's real-time factor, and IK solve times.
 pub fn twin(file: &Path, runs: usize, ik_poses: usize) -> Result<(), CliError> {
+    count_in_range(&limits::BENCH_RUNS, "--runs", runs as u64)?;
+    count_in_range(&limits::IK_POSES, "--ik-poses", ik_poses as u64)?;
     let set = task::load(file)?;
     let measured = crate::twin::bench::run(
         &set,
@@ -142,6 +146,10 @@ pub fn solver(args: SolverArgs) -> Result<(), CliError> {
         ..PlanParams::default()
     };
     let limit = time_limit_arg(args.time_limit)?;
+    count_in_range(&limits::INSTANCES, "--instances", args.instances as u64)?;
+    for &n in &args.sizes {
+        count_in_range(&limits::INSTANCE_TASKS, "--sizes", n as u64)?;
+    }
     let mut groups = bench::default_groups(&args.sizes, args.instances, args.seed);
     // The given files, or the shipped ones.
     let (name, files) = if args.files.is_empty() {

@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::scheduler::{self, PlanParams};
-use crate::{gantt, task};
+use crate::{gantt, limits, task};
 
 use super::CliError;
+use super::error::in_range;
 
 /// Loads every file, prints a summary line for each good one and every error, and fails if
 /// any file is bad.
@@ -66,14 +67,9 @@ pub fn schedule(
 ) -> Result<(), CliError> {
     let set = task::load(file)?;
     let solver = solver_arg(solver)?;
-    if !(tick.is_finite() && tick > 0.0) {
-        return Err(CliError::bad_input(format!(
-            "--tick must be a positive number of seconds, got {tick}"
-        )));
-    }
     let params = PlanParams {
         lambda: check_lambda(lambda)?,
-        tick,
+        tick: in_range(&limits::TICK_S, "--tick", tick)?,
         ..PlanParams::default()
     };
     let problem = scheduler::Problem::new(&set, &params)
@@ -188,19 +184,10 @@ pub fn solver_arg(name: &str) -> Result<Box<dyn scheduler::Solver>, CliError> {
 }
 
 pub fn check_lambda(lambda: f64) -> Result<f64, CliError> {
-    if lambda.is_finite() && lambda >= 0.0 {
-        Ok(lambda)
-    } else {
-        Err(CliError::bad_input(format!(
-            "--lambda must be finite and >= 0, got {lambda}"
-        )))
-    }
+    in_range(&limits::LAMBDA, "--lambda", lambda)
 }
 
 pub fn time_limit_arg(seconds: f64) -> Result<std::time::Duration, CliError> {
-    std::time::Duration::try_from_secs_f64(seconds).map_err(|_| {
-        CliError::bad_input(format!(
-            "--time-limit must be a non-negative number of seconds, got {seconds}"
-        ))
-    })
+    let seconds = in_range(&limits::TIME_LIMIT_S, "--time-limit", seconds)?;
+    Ok(std::time::Duration::from_secs_f64(seconds))
 }

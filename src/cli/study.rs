@@ -11,6 +11,8 @@ use crate::study::summary;
 
 use super::CliError;
 use super::args::{BoundArg, StudyArgs, StudyCommand, world_config};
+use super::error::{count_in_range, in_range};
+use crate::limits;
 
 /// The method every table compares against.
 pub const REFERENCE: &str = "cobos-paper";
@@ -35,18 +37,29 @@ pub fn command(args: StudyArgs) -> Result<(), CliError> {
         return merge(&dirs, &out, &methods);
     }
     if let Some(n) = args.threads {
+        count_in_range(&limits::THREADS, "--threads", n as u64)?;
         // Only fails if a pool already exists, which keeps its size: harmless.
         let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
+            .num_threads(n)
             .build_global();
     }
+    if let Some(file) = &args.twin {
+        return super::twin_study::run(file, &args);
+    }
+    let seeds = |flag: &str, n: u64| count_in_range(&limits::SEEDS_PER_AXIS, flag, n);
+    let (dist_seeds, schedule_seeds, sim_seeds) = (
+        seeds("--dist-seeds", args.dist_seeds)?,
+        seeds("--schedule-seeds", args.schedule_seeds)?,
+        seeds("--sim-seeds", args.sim_seeds)?,
+    );
+    let budget = budget(args.budget_ms, args.node_limit)?;
     let shard = Shard::parse(&args.shard).map_err(CliError::bad_input)?;
     let grid = Grid {
         cases: args.cases,
         methods: args.methods,
-        dist_seeds: (0..args.dist_seeds).collect(),
-        schedule_seeds: (0..args.schedule_seeds).collect(),
-        sim_seeds: (0..args.sim_seeds).collect(),
+        dist_seeds: (0..dist_seeds).collect(),
+        schedule_seeds: (0..schedule_seeds).collect(),
+        sim_seeds: (0..sim_seeds).collect(),
         det_jobs: vec![true, false],
     };
     run(Options {
@@ -54,7 +67,7 @@ pub fn command(args: StudyArgs) -> Result<(), CliError> {
         out: args.out,
         shard,
         world: world_config(args.area, args.response),
-        budget: budget(args.budget_ms, args.node_limit)?,
+        budget,
         bound: match args.bound {
             BoundArg::Truth => crate::study::Bound::Truth,
             BoundArg::MinPlan => crate::study::Bound::MinPlan,
@@ -108,6 +121,14 @@ pub fn run(opts: Options) -> Result<(), CliError> {
         secs,
         result.ran as f64 / secs.max(1e-9)
     );
+    if result.over_budget > 0 {
+        println!(
+            "note: the {} ms wall cap stopped {} re-plans before their node limit: those results \
+             depend on this machine's speed (raise --budget-ms)",
+            opts.budget.time.as_millis(),
+            result.over_budget
+        );
+    }
     if result.unproven_bounds > 0 {
         println!(
             "note: {} lower bounds were not proven optimal within their node budget",
@@ -119,7 +140,7 @@ pub fn run(opts: Options) -> Result<(), CliError> {
         ms.sort_by(f64::total_cmp);
         let q = |p: f64| summary::quantile_sorted(&ms, p);
         println!(
-            "re-plan latency over {} solves: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} over the {} ms budget",
+            "re-plan latency over {} solves: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} stopped by the {} ms wall cap",
             ms.len(),
             q(0.5),
             q(0.99),
@@ -204,12 +225,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, methods: &[String]) -> Result<(), Cli
     report(out, &order)
 }
 
+/// `--budget-ms` and `--node-limit`: the node limit ends each re-plan; the wall budget is a
+/// safety cap behind it.
 pub fn budget(ms: f64, nodes: u64) -> Result<methods::Budget, CliError> {
-    if !(ms.is_finite() && ms > 0.0) {
-        return Err(CliError::bad_input(format!(
-            "--budget-ms must be > 0, got {ms}"
-        )));
-    }
+    let ms = in_range(&limits::SOLVE_BUDGET_MS, "--budget-ms", ms)?;
+    let nodes = count_in_range(&limits::NODE_LIMIT, "--node-limit", nodes)?;
     Ok(methods::Budget {
         time: Duration::from_secs_f64(ms / 1e3),
         nodes: (nodes > 0).then_some(nodes),

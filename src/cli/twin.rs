@@ -6,15 +6,30 @@ mod report;
 mod sources;
 
 use crate::console::{Console, ConsoleFeed};
+use crate::human::HandSource;
 use crate::human::buttons::ChannelButtons;
 use crate::human::synthetic::WorkerConfig;
-use crate::human::{HandSource, TrackingConfig};
 use crate::task::{self, TaskSet};
 use crate::twin::telemetry::{HandTrace, NoTelemetry, Tee, Telemetry};
 use crate::twin::{self, ArmChoice, TwinConfig, TwinError, TwinReport};
-use crate::viz;
+use crate::{limits, viz};
 
+use super::error::in_range;
 use super::{CliError, RunArgs};
+
+/// The default job, built in so that `tandem run` works from any directory and after
+/// `cargo install`; a file given on the command line replaces it.
+pub const DEFAULT_TASK_FILE: &str = include_str!("../../tasks/wall.toml");
+/// How the built-in job is named in messages.
+pub const DEFAULT_TASK_ORIGIN: &str = "tasks/wall.toml (built in)";
+
+/// The task file the arguments name, or the built-in job.
+fn task_file(args: &RunArgs) -> Result<TaskSet, CliError> {
+    Ok(match &args.file {
+        Some(path) => task::load(path)?,
+        None => task::parse(DEFAULT_TASK_FILE, DEFAULT_TASK_ORIGIN)?,
+    })
+}
 
 impl From<TwinError> for CliError {
     fn from(e: TwinError) -> Self {
@@ -37,8 +52,12 @@ pub(super) fn viz_error(e: viz::VizError) -> CliError {
 
 /// `tandem run [FILE] [--robot-only] [--human SOURCE] [--rrd PATH | --connect [URL] | --no-rrd]`.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
-    let set = task::load(&args.file)?;
+    let set = task_file(args)?;
     let worker = check_args(args)?;
+    // A cell config given is checked now, even if this episode would not read it.
+    if args.cell.is_some() {
+        sources::cell_config(args.cell.as_deref())?;
+    }
     let mut config = twin_config(args);
     let (console, mut buttons) = open_console(args, &set, &worker)?;
     let mut outputs = Outputs::open(args, &set, console.as_ref())?;
@@ -87,12 +106,16 @@ struct Worker<'a> {
 
 /// Checks the arguments that need no file or device, in the order their errors are reported.
 fn check_args(args: &RunArgs) -> Result<Worker<'_>, CliError> {
-    let max_time = args.max_time;
-    if !(max_time.is_finite() && max_time > 0.0) {
-        return Err(CliError::bad_input(format!(
-            "--max-time {max_time}: give a positive number of seconds"
-        )));
+    in_range(&limits::MAX_TIME_S, "--max-time", args.max_time)?;
+    in_range(
+        &limits::REACHES_PER_MINUTE,
+        "--reaches-per-minute",
+        args.reaches_per_minute,
+    )?;
+    if let Some(speed) = args.speed {
+        in_range(&limits::SPEED, "--speed", speed)?;
     }
+    in_range(&limits::CONSOLE_HOLD_S, "--console-hold", args.console_hold)?;
     let human = args.human.as_deref().unwrap_or("synthetic");
     let live_human = human == "live" || human.starts_with("live:");
     let collaborative_worker = human == "synthetic" || human == "console" || live_human;
@@ -118,19 +141,6 @@ fn check_args(args: &RunArgs) -> Result<Worker<'_>, CliError> {
              that does no tasks)",
         ));
     }
-    if let Some(speed) = args.speed
-        && !(speed.is_finite() && speed > 0.0)
-    {
-        return Err(CliError::bad_input(format!(
-            "--speed {speed}: give a positive factor of real time"
-        )));
-    }
-    if !(args.console_hold.is_finite() && args.console_hold >= 0.0) {
-        return Err(CliError::bad_input(format!(
-            "--console-hold {}: give seconds, 0 or more",
-            args.console_hold
-        )));
-    }
     Ok(Worker {
         spec: human,
         real: real_worker,
@@ -145,6 +155,10 @@ fn twin_config(args: &RunArgs) -> TwinConfig {
         journal: (!args.no_journal).then(|| args.journal.clone()),
         // The console runs the episode at --speed, real time by default.
         pace: args.speed.or(args.console.as_ref().map(|_| 1.0)),
+        safety: crate::twin::safety::SafetyParams {
+            mode: args.safety.mode(),
+            ..crate::twin::safety::SafetyParams::default()
+        },
         ..TwinConfig::default()
     }
 }
@@ -200,20 +214,15 @@ fn collaborative(
     arm: ArmChoice,
     telemetry: &mut dyn Telemetry,
 ) -> Result<Result<TwinReport, TwinError>, CliError> {
-    let rate = args.reaches_per_minute;
-    if !(rate.is_finite() && rate >= 0.0) {
-        return Err(CliError::bad_input(format!(
-            "--reaches-per-minute {rate}: give a number of reaches per minute, 0 or more"
-        )));
-    }
     let simulated = WorkerConfig {
-        reaches_per_minute: rate,
+        // In range: `check_args` saw it.
+        reaches_per_minute: args.reaches_per_minute,
         ..WorkerConfig::default()
     };
     let mut tracked = None;
     if worker.real {
         // Live poses arrive in wall time, so the episode must not run ahead of them.
-        tracked = Some(sources::hand_source(worker.spec, &args.cell)?.0);
+        tracked = Some(sources::hand_source(worker.spec, args.cell.as_deref())?.0);
         config.pace = Some(1.0);
     }
     let human = match (tracked.as_mut(), buttons) {
@@ -234,7 +243,7 @@ fn robot_only(
 ) -> Result<Result<TwinReport, TwinError>, CliError> {
     let mut source = match args.human.as_deref() {
         Some(spec) if spec != "synthetic" => {
-            let (source, live) = sources::hand_source(spec, &args.cell)?;
+            let (source, live) = sources::hand_source(spec, args.cell.as_deref())?;
             // Live poses arrive in wall time, so the episode must not run ahead of it.
             if live {
                 config.pace = Some(1.0);
@@ -307,8 +316,7 @@ impl Outputs {
         };
         let trace = match &args.record_hand {
             Some(_) => {
-                let config = TrackingConfig::load(&args.cell)
-                    .map_err(|e| CliError::bad_input(e.to_string()))?;
+                let config = sources::cell_config(args.cell.as_deref())?;
                 Some(HandTrace::new(config.calibration, 60.0))
             }
             None => None,

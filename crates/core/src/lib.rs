@@ -50,6 +50,7 @@ pub mod bench;
 pub mod executive;
 pub mod fluency;
 pub mod gantt;
+pub mod limits;
 pub mod scheduler;
 pub mod sim;
 pub mod stats;

@@ -352,13 +352,10 @@ fn validate(b: &Behavior<Leaf>, next: &mut usize) -> Result<(), Invalid> {
         message,
     };
     let seconds = |t: f64| {
-        if t.is_finite() && t >= 0.0 {
-            Ok(())
-        } else {
-            Err(invalid(format!(
-                "{variant} needs a finite, non-negative number of seconds, not {t}"
-            )))
-        }
+        tandem_core::limits::TREE_SECONDS
+            .check(&format!("{variant} seconds"), t)
+            .map(|_| ())
+            .map_err(|e| invalid(e.to_string()))
     };
     match b {
         Behavior::Action(_) | Behavior::WaitForever => Ok(()),
@@ -399,20 +396,27 @@ fn validate(b: &Behavior<Leaf>, next: &mut usize) -> Result<(), Invalid> {
 /// only used to place validation errors, which fall back to no position if it disagrees.
 fn node_positions(text: &str) -> Vec<(&str, Position)> {
     let mut found = Vec::new();
+    // Bytes, not `&text[i..]`: `i` steps one byte at a time through comments and other text,
+    // and may stand inside a multi-byte character there (slicing a str at it panics). Every
+    // word taken below starts and ends at an ASCII byte, so its slice is safe.
     let bytes = text.as_bytes();
+    let at = |i: usize, s: &[u8]| bytes[i..].starts_with(s);
     let mut i = 0;
     while i < bytes.len() {
         let c = bytes[i];
-        if text[i..].starts_with("//") {
-            i = text[i..].find('\n').map_or(bytes.len(), |n| i + n);
-        } else if text[i..].starts_with("/*") {
+        if at(i, b"//") {
+            i = bytes[i..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(bytes.len(), |n| i + n);
+        } else if at(i, b"/*") {
             // RON block comments nest.
             let mut depth = 0usize;
             while i < bytes.len() {
-                if text[i..].starts_with("/*") {
+                if at(i, b"/*") {
                     depth += 1;
                     i += 2;
-                } else if text[i..].starts_with("*/") {
+                } else if at(i, b"*/") {
                     depth -= 1;
                     i += 2;
                     if depth == 0 {

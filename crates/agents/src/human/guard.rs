@@ -1,13 +1,13 @@
 //! The checks every hand pose passes before the cell trusts it.
 
-use serde::Deserialize;
-
 use crate::human::{HandState, Unknown};
 use crate::pose::Pose;
 
-/// When a pose stops being believable.
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// When a pose stops being believable. The cell config (`[tracking.guard]`, read by
+/// [`TrackingConfig::parse`](crate::human::TrackingConfig::parse)) is where limits come from,
+/// and it checks each against its range in `tandem_core::limits`: an infinite workspace or a
+/// zero age would let every pose through, or none.
+#[derive(Clone, Debug, PartialEq)]
 pub struct GuardLimits {
     /// A pose older than this (s) is stale. 100 ms: at 1.6 m/s (ISO/TS 15066's
     /// hand approach speed) a hand covers 16 cm in that time.

@@ -127,6 +127,7 @@ impl Recording {
 
 /// Replays a recording: poses interpolated (linear in position, slerp in rotation), mapped
 /// into the table frame, and judged like live ones.
+#[derive(Clone)]
 pub struct RecordedSource {
     recording: Recording,
     config: TrackingConfig,
@@ -171,7 +172,8 @@ impl HandSource for RecordedSource {
         if r >= last.t {
             let age = r - last.t;
             return match &last.pose {
-                _ if age > limits.max_age_s => HandState::Unknown(Unknown::Stale { age_s: age }),
+                // The recording is over: the worker it recorded has left the cell.
+                _ if age > limits.max_age_s => HandState::Gone,
                 Ok(p) => judged(p),
                 Err(why) => HandState::Unknown(why.clone()),
             };

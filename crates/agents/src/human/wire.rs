@@ -7,9 +7,12 @@
 //! {"t": 12.3456, "position": [x, y, z], "quaternion": [qx, qy, qz, qw], "valid": true}
 //! ```
 //!
-//! - `t`: seconds on the sender's clock; it must increase from line to line.
+//! - `t`: seconds on the sender's clock, in [0, 1e10] (Unix time fits); it must increase from
+//!   line to line.
 //! - `matrix`: OpenVR's `HmdMatrix34_t` (`mDeviceToAbsoluteTracking`), row-major 3×4,
-//!   rotation then translation in metres, tracking frame.
+//!   rotation then translation in metres, tracking frame. Positions must lie within 100 m of
+//!   the tracking frame's origin (`tandem_core::limits::TRACKER_POSITION_M`); a pose beyond is
+//!   malformed.
 //! - or `position` and `quaternion` (x, y, z, w), as ROS 2 and libsurvive give them.
 //! - `valid` (optional, default true): OpenVR's `bPoseIsValid`.
 //! - Other keys (a device serial, a frame name) are ignored.
@@ -22,6 +25,7 @@ use serde::Deserialize;
 
 use crate::human::Unknown;
 use crate::pose::Pose;
+use tandem_core::limits;
 
 /// One pose as the tracker gave it: its time on the sender's clock and the pose in the
 /// tracking frame.
@@ -58,16 +62,8 @@ pub fn parse_json_line(line: &str) -> Result<TrackerSample, String> {
             return Err(format!("not a pose object: {e}"));
         }
     };
-    let t = raw
-        .t
-        .ok_or_else(|| "no time `t`".to_string())
-        .and_then(|t| {
-            if t.is_finite() {
-                Ok(t)
-            } else {
-                Err(format!("time `t` = {t} is not finite"))
-            }
-        })?;
+    let t = raw.t.ok_or_else(|| "no time `t`".to_string())?;
+    let t = check_time(t)?;
     let pose = if raw.valid == Some(false) {
         Err(Unknown::TrackerInvalid)
     } else {
@@ -108,9 +104,7 @@ pub fn parse_csv_row(line: &str) -> Result<TrackerSample, String> {
             format!("`{f}` is not a number (column {name})")
         })?;
     }
-    if !v[0].is_finite() {
-        return Err(format!("time `t` = {} is not finite", v[0]));
-    }
+    check_time(v[0])?;
     let p = [Some(v[1]), Some(v[2]), Some(v[3])];
     let q = [Some(v[4]), Some(v[5]), Some(v[6]), Some(v[7])];
     Ok(TrackerSample {
@@ -129,6 +123,24 @@ pub fn csv_row(t: f64, pose: &Pose) -> String {
     )
 }
 
+/// A sample's time within [`limits::TRACKER_TIME_S`]: later arithmetic (ages, gaps) needs
+/// differences that a float this size still resolves to microseconds.
+fn check_time(t: f64) -> Result<f64, String> {
+    limits::TRACKER_TIME_S
+        .check("time `t`", t)
+        .map_err(|e| e.to_string())
+}
+
+/// A position within [`limits::TRACKER_POSITION_M`], or why it is not a pose.
+fn check_position(p: &[f64; 3]) -> Result<(), Unknown> {
+    for (x, axis) in p.iter().zip(["x", "y", "z"]) {
+        limits::TRACKER_POSITION_M
+            .check(&format!("position {axis}"), *x)
+            .map_err(|e| Unknown::Malformed(e.to_string()))?;
+    }
+    Ok(())
+}
+
 fn finite<const N: usize>(v: &[Option<f64>; N]) -> Option<[f64; N]> {
     let mut out = [0.0; N];
     for (o, x) in out.iter_mut().zip(v) {
@@ -141,6 +153,7 @@ fn pose_from_parts(p: &[Option<f64>; 3], q: &[Option<f64>; 4]) -> Result<Pose, U
     let (Some(p), Some(q)) = (finite(p), finite(q)) else {
         return Err(Unknown::NonFinite);
     };
+    check_position(&p)?;
     let quat = na::Quaternion::new(q[3], q[0], q[1], q[2]);
     let norm = quat.norm();
     // Trackers send unit quaternions; a norm far from 1 is a corrupt message, not rounding.
@@ -160,6 +173,7 @@ fn pose_from_matrix(m: &[[Option<f64>; 4]; 3]) -> Result<Pose, Unknown> {
     for (row, raw) in rows.iter_mut().zip(m) {
         *row = finite(raw).ok_or(Unknown::NonFinite)?;
     }
+    check_position(&[rows[0][3], rows[1][3], rows[2][3]])?;
     let r = na::Matrix3::from_fn(|i, j| rows[i][j]);
     // A rotation block that is not orthonormal is a corrupt message: say so rather than
     // silently projecting it.
@@ -221,6 +235,33 @@ mod tests {
                 .unwrap_err()
                 .contains("`t`")
         );
+    }
+
+    #[test]
+    fn times_and_positions_out_of_range_are_named() {
+        assert_eq!(
+            parse_json_line(r#"{"t":1e300,"position":[0,0,0],"quaternion":[0,0,0,1]}"#),
+            Err("time `t` 1e300 is out of range [0, 1e10] s".to_string())
+        );
+        assert_eq!(
+            parse_csv_row("-1,0,0,0,0,0,0,1").map(|s| s.t),
+            Err("time `t` -1 is out of range [0, 1e10] s".to_string())
+        );
+        assert_eq!(
+            parse_json_line(r#"{"t":1,"position":[0,1e300,0],"quaternion":[0,0,0,1]}"#)
+                .map(|s| s.pose),
+            Ok(Err(Unknown::Malformed(
+                "position y 1e300 is out of range [-100, 100] m".into()
+            )))
+        );
+        assert!(matches!(
+            parse_json_line(r#"{"t":1,"matrix":[[1,0,0,101],[0,1,0,0],[0,0,1,0]]}"#)
+                .map(|s| s.pose),
+            Ok(Err(Unknown::Malformed(m))) if m.contains("position x 101")
+        ));
+        // The edges are poses.
+        let edge = parse_csv_row("10000000000,100,-100,0,0,0,0,1").expect("parses");
+        assert!(edge.pose.is_ok());
     }
 
     #[test]

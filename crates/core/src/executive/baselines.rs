@@ -75,7 +75,7 @@ fn dispatch_idle(
     }
     Decision {
         commands,
-        wake_at: None,
+        ..Decision::default()
     }
 }
 

@@ -7,14 +7,16 @@
 //! is kept if it is still valid, and otherwise a greedy plan in the last plan's order is used.
 //! An idle agent takes the first available task of its own plan, early if it can.
 
+use std::collections::VecDeque;
 use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::scheduler::exact::ExactSearch;
 use crate::scheduler::{
-    AutoSolver, Estimate, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Schedule, SolveSettings,
-    Solver, repair, validate,
+    AutoSolver, Ended, Estimate, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Schedule,
+    SolveSettings, Solver, repair, validate,
 };
 use crate::task::{AgentIdx, TaskIdx, TaskSet};
 
@@ -38,15 +40,36 @@ pub enum Dispatch {
     },
 }
 
+/// The default node limit of a re-plan: what ends a solve, so that plans do not depend on the
+/// machine (the paper's cases need at most a few thousand nodes to prove a plan).
+pub const NODE_LIMIT: u64 = 10_000;
+/// The default wall-clock cap of a re-plan: only a safety net behind [`NODE_LIMIT`]; a solve it
+/// stops is counted ([`super::PlanStats::wall_capped`]) and journalled.
+pub const WALL_CAP: Duration = Duration::from_secs(10);
+/// The wall-clock cap of a replayed solve: a replay ends each solve where the journal says it
+/// ended (its node limit, or the node the clock stopped it at), so the clock must not stop it
+/// first, on however slow or loaded a machine.
+pub const REPLAY_WALL_CAP: Duration = Duration::from_secs(3600);
+
+/// How one solve ended: the solver that ran, what stopped it and at which node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SolveEnd {
+    pub solver: &'static str,
+    pub ended: Ended,
+    /// The node the search stopped at (its last node when it ran to its end).
+    pub nodes: u64,
+}
+
 #[derive(Clone, Debug)]
 pub struct CobosConfig {
     /// The policy's name in logs and tables.
     pub name: String,
     /// Objective weight, tick and duration estimate of every solve.
     pub params: PlanParams,
-    /// Wall-clock budget of one re-plan.
+    /// Wall-clock budget of one re-plan: a safety cap behind `node_limit`.
     pub budget: Duration,
-    /// Deterministic work budget of one re-plan (search nodes), for reproducible studies.
+    /// Deterministic work budget of one re-plan (search nodes): what ends a solve, so that
+    /// results are the same on every machine.
     pub node_limit: Option<u64>,
     /// Re-plan when a phase runs past its planned end.
     pub replan_on_overrun: bool,
@@ -82,8 +105,8 @@ impl Default for CobosConfig {
         CobosConfig {
             name: "cobos".into(),
             params: PlanParams::default(),
-            budget: Duration::from_millis(100),
-            node_limit: None,
+            budget: WALL_CAP,
+            node_limit: Some(NODE_LIMIT),
             replan_on_overrun: true,
             dispatch: Dispatch::FirstAvailable,
             rollout_seed: 0,
@@ -100,6 +123,10 @@ pub struct Cobos {
     overruns_seen: Vec<(TaskIdx, usize)>,
     stats: PlanStats,
     rng: ChaCha8Rng,
+    /// How the solves since the last decision ended.
+    solves: Vec<SolveEnd>,
+    /// In a replay: how each solve ended when it was recorded, in order.
+    script: Option<VecDeque<SolveEnd>>,
 }
 
 impl Cobos {
@@ -115,7 +142,48 @@ impl Cobos {
             overruns_seen: Vec::new(),
             stats: PlanStats::default(),
             rng: ChaCha8Rng::seed_from_u64(config.rollout_seed),
+            solves: Vec::new(),
+            script: None,
             config,
+        }
+    }
+
+    /// A replay of a run whose solves ended as `recorded` says, in order: each solve is given
+    /// the node limit it ended on, and the clock only [`REPLAY_WALL_CAP`], so that it stops
+    /// where the recorded one stopped whatever the machine's speed or load. (The CP model
+    /// counts no nodes: a CP solve gets the recorded budget, as it did when recorded.)
+    pub fn replaying(config: CobosConfig, recorded: Vec<SolveEnd>) -> Self {
+        let mut cobos = Cobos::new(config);
+        cobos.script = Some(recorded.into());
+        cobos
+    }
+
+    /// The wall budget and node limit of the next solve, of `problem`.
+    fn next_budget(&mut self, problem: &Problem) -> (Duration, Option<u64>) {
+        let config = (self.config.budget, self.config.node_limit);
+        let Some(script) = self.script.as_mut() else {
+            return config;
+        };
+        let recorded = script.pop_front();
+        // Only the exact search counts nodes; a CP solve is replayed under the recorded
+        // budget, and may then end differently.
+        if !ExactSearch::default().supports(problem) {
+            return config;
+        }
+        match recorded {
+            // A solve stops before its node limit, so `at` is within it: the minimum only
+            // keeps a hand-made journal from asking for more.
+            Some(SolveEnd {
+                ended: Ended::WallCap { at },
+                ..
+            }) => (
+                REPLAY_WALL_CAP,
+                Some(self.config.node_limit.map_or(at, |n| n.min(at))),
+            ),
+            // The limit it ended on, or a search that ran to its end, which it does again.
+            Some(_) => (REPLAY_WALL_CAP, self.config.node_limit),
+            // More solves than recorded: the replay has diverged, which it reports.
+            None => config,
         }
     }
 
@@ -236,6 +304,8 @@ impl Cobos {
             Problem::with_frozen(&planning, &params, &job.frozen(params.tick)).ok()?;
         if let Some(model) = self.config.authors {
             authors_view(&mut problem, model);
+        } else if std::env::var("TANDEM_COND").is_ok() {
+            conditional_view(&mut problem, job, &planning);
         }
         Some(problem)
     }
@@ -247,13 +317,25 @@ impl Cobos {
             return;
         };
         let warm = repair::serial(&problem, self.schedule.as_ref());
+        let (time_limit, node_limit) = self.next_budget(&problem);
         let settings = SolveSettings {
-            time_limit: self.config.budget,
+            time_limit,
             incumbent: warm.clone(),
-            node_limit: self.config.node_limit,
+            node_limit,
         };
         let solution = self.solver.solve(&problem, &settings);
         self.stats.solve_ms.push(solution.solve_ms());
+        if matches!(solution.ended, Ended::WallCap { .. }) {
+            self.stats.wall_capped += 1;
+        }
+        self.solves.push(SolveEnd {
+            solver: solution.solver,
+            ended: solution.ended,
+            nodes: match solution.ended {
+                Ended::Complete => solution.stats.nodes,
+                Ended::NodeLimit { at } | Ended::WallCap { at } => at,
+            },
+        });
         // The solver stops at the budget with its best schedule, which is used; only a solve
         // that yields none (or an invalid one, which would be a solver bug) falls back.
         let solved = solution.schedule.filter(|s| validate(&problem, s).is_ok());
@@ -303,6 +385,10 @@ impl Cobos {
             .filter(|&t| job.is_available(t) && job.may_do(t, agent))
             .collect();
         candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
+        let max_candidates: usize = std::env::var("TANDEM_CAND")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(max_candidates);
         candidates.truncate(max_candidates.max(1));
         if candidates.len() <= 1 {
             return candidates.first().copied();
@@ -354,7 +440,25 @@ impl Cobos {
                     completion_start: None,
                     end: None,
                 });
-                score[i] += match repair::serial(&p, Some(plan)) {
+                let serial = repair::serial(&p, Some(plan));
+                let ho: u64 = std::env::var("TANDEM_HO")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0);
+                let serial = if ho > 0 {
+                    let sol = crate::scheduler::exact::ExactSearch::default().solve(
+                        &p,
+                        &SolveSettings {
+                            time_limit: Duration::from_secs(10),
+                            incumbent: serial.clone(),
+                            node_limit: Some(ho),
+                        },
+                    );
+                    sol.schedule.or(serial)
+                } else {
+                    serial
+                };
+                score[i] += match serial {
                     Some(s) => validate(&p, &s).map_or(i64::MAX / 1024, |e| e.objective),
                     None => i64::MAX / 1024,
                 };
@@ -379,6 +483,97 @@ impl Cobos {
                 };
                 d(a).total_cmp(&d(b)).then(a.cmp(&b))
             })
+    }
+}
+
+/// Phases under way are planned at their expected length given how long they have lasted.
+fn conditional_view(problem: &mut Problem, job: &JobState, planning: &TaskSet) {
+    let tick = problem.tick;
+    for (t, rec) in job.tasks().iter().enumerate() {
+        let Status::Running { agent, phase } = rec.status else {
+            continue;
+        };
+        let Some(started) = rec.phase_start[phase.index()] else {
+            continue;
+        };
+        let Some(o) = planning.tasks[t]
+            .options
+            .iter()
+            .position(|o| o.agent == agent)
+        else {
+            continue;
+        };
+        let d = &planning.tasks[t].options[o].duration[phase.index()];
+        let elapsed = job.now() - started;
+        let expect = conditional_mean(d, elapsed);
+        if let Some(ta) = problem.tasks[t]
+            .agents
+            .iter_mut()
+            .find(|a| a.agent == agent)
+        {
+            ta.dur[phase.index()] = crate::scheduler::problem::seconds_to_ticks(expect, tick)
+                .max(ta.dur[phase.index()].min(1));
+        }
+    }
+}
+
+fn phi(z: f64) -> f64 {
+    let x = z.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * x);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-x * x).exp();
+    if z >= 0.0 {
+        0.5 * (1.0 + erf)
+    } else {
+        0.5 * (1.0 - erf)
+    }
+}
+
+/// E[D | D >= at_least] for a phase drawn as the simulation draws it (rounded, at least 1).
+fn conditional_mean(d: &crate::task::Duration, at_least: f64) -> f64 {
+    if d.is_fixed() {
+        return d.modes[0].mean.max(at_least);
+    }
+    let cdf = |x: f64| -> f64 {
+        d.modes
+            .iter()
+            .map(|m| {
+                m.weight
+                    * if m.std > 0.0 {
+                        phi((x - m.mean) / m.std)
+                    } else if x >= m.mean {
+                        1.0
+                    } else {
+                        0.0
+                    }
+            })
+            .sum()
+    };
+    let top = d
+        .modes
+        .iter()
+        .map(|m| m.mean + 8.0 * m.std)
+        .fold(1.0, f64::max)
+        .ceil() as i64
+        + 1;
+    let lo = at_least.ceil().max(1.0) as i64;
+    let (mut mass, mut sum) = (0.0, 0.0);
+    for k in lo..=top.max(lo) {
+        let p = if k == 1 {
+            cdf(1.5)
+        } else {
+            cdf(k as f64 + 0.5) - cdf(k as f64 - 0.5)
+        };
+        mass += p;
+        sum += p * k as f64;
+    }
+    if mass > 1e-12 {
+        sum / mass
+    } else {
+        at_least.max(1.0)
     }
 }
 
@@ -460,7 +655,11 @@ impl Policy for Cobos {
             None
         };
         let wake_at = [poll, overrun].into_iter().flatten().min_by(f64::total_cmp);
-        Decision { commands, wake_at }
+        Decision {
+            commands,
+            wake_at,
+            solves: std::mem::take(&mut self.solves),
+        }
     }
 
     fn plan(&self) -> Option<&Schedule> {

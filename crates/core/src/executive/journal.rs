@@ -13,6 +13,15 @@
 //! Tasks and agents are named by their ids, not by index, so that a journal reads on its own.
 //! Every update is kept, also those without events or commands: the policy may re-plan when
 //! only time has passed (an overrun), and a replay must see the same calls.
+//!
+//! Each update also says how each of its solves ended (`"solves":[{"solver":"exact",
+//! "ended":"node_limit","nodes":10000}]`: `complete`, `node_limit` or `wall_cap`, and the node
+//! it stopped at). A replay gives every solve the node limit it ended on and no wall budget to
+//! speak of, so a solve that the clock stopped on a busy machine stops at the same node again,
+//! and the replay gives the same commands on any machine. (A journal without `solves`, from an
+//! older tandem, is replayed under its recorded budget.)
+//!
+//! Every number read back is range-checked ([`crate::limits`]) with the line it is on.
 
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -20,9 +29,10 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::cobos::{Cobos, CobosConfig, Dispatch};
+use super::cobos::{Cobos, CobosConfig, Dispatch, SolveEnd};
 use super::{Command, Decision, Event, ExecError, Executive, Timed};
-use crate::scheduler::{Estimate, PlanParams};
+use crate::limits::{self, OutOfRange};
+use crate::scheduler::{Ended, Estimate, PlanParams};
 use crate::task::{self, Phase, TaskSet};
 
 pub const FORMAT: &str = "tandem-journal/1";
@@ -94,6 +104,30 @@ impl PolicySpec {
         })
     }
 
+    /// Every number within its range ([`crate::limits`]), so that a hand-edited header cannot
+    /// make a replay spin for ever.
+    pub fn check(&self) -> Result<(), OutOfRange> {
+        limits::LAMBDA.check("lambda", self.lambda)?;
+        limits::TICK_S.check("tick", self.tick)?;
+        limits::SOLVE_BUDGET_MS.check("budget_ms", self.budget_ms)?;
+        if let Some(n) = self.node_limit {
+            limits::NODE_LIMIT.check_count("node_limit", n)?;
+        }
+        if let DispatchSpec::Rollout {
+            samples,
+            candidates,
+            margin,
+        } = self.dispatch
+        {
+            limits::ROLLOUT_SAMPLES.check_count("samples", samples as u64)?;
+            limits::ROLLOUT_CANDIDATES.check_count("candidates", candidates as u64)?;
+            limits::MARGIN_TICKS.check("margin", margin)?;
+        }
+        Ok(())
+    }
+
+    /// The policy's configuration; [`PolicySpec::check`] it first (out of range, the budget is
+    /// clamped to an hour).
     pub fn config(&self) -> CobosConfig {
         CobosConfig {
             name: self.name.clone(),
@@ -163,6 +197,65 @@ pub enum CommandRecord {
     Withdraw { task: String, agent: String },
 }
 
+/// What ended a solve, as a journal names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndedRecord {
+    /// The search ran to its end (the plan is proven optimal, or no plan exists).
+    Complete,
+    NodeLimit,
+    WallCap,
+}
+
+/// How one solve ended.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SolveRecord {
+    pub solver: String,
+    pub ended: EndedRecord,
+    /// The node it stopped at (its last node when complete).
+    pub nodes: u64,
+}
+
+impl SolveRecord {
+    pub fn of(end: &SolveEnd) -> SolveRecord {
+        SolveRecord {
+            solver: end.solver.to_string(),
+            ended: match end.ended {
+                Ended::Complete => EndedRecord::Complete,
+                Ended::NodeLimit { .. } => EndedRecord::NodeLimit,
+                Ended::WallCap { .. } => EndedRecord::WallCap,
+            },
+            nodes: end.nodes,
+        }
+    }
+
+    /// The solve end a replay is told to repeat.
+    pub fn end(&self) -> SolveEnd {
+        let at = self.nodes;
+        SolveEnd {
+            // Only "exact" and "cp" are ever written; anything else is replayed like CP.
+            solver: if self.solver == "exact" {
+                "exact"
+            } else {
+                "cp"
+            },
+            ended: match self.ended {
+                EndedRecord::Complete => Ended::Complete,
+                EndedRecord::NodeLimit => Ended::NodeLimit { at },
+                EndedRecord::WallCap => Ended::WallCap { at },
+            },
+            nodes: at,
+        }
+    }
+
+    /// Whether a replayed solve repeated this one: the same solver, and for the exact search
+    /// the same node it stopped at (the CP model's clock-bound search is not compared node for
+    /// node).
+    fn repeated_by(&self, replayed: &SolveRecord) -> bool {
+        self.solver == replayed.solver && (self.solver != "exact" || self.nodes == replayed.nodes)
+    }
+}
+
 /// One call of [`Executive::update`] and its answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Update {
@@ -170,6 +263,30 @@ pub struct Update {
     pub events: Vec<EventRecord>,
     pub commands: Vec<CommandRecord>,
     pub wake_at: Option<f64>,
+    /// How each solve of this update ended; absent in journals of older versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solves: Option<Vec<SolveRecord>>,
+}
+
+/// Most nodes a recorded solve may name: an hour's cap at a few million nodes a second.
+const RECORDED_NODES: limits::Range = limits::Range::new(0.0, 1e10, "nodes");
+
+impl Update {
+    /// Every time and node count within its range.
+    fn check(&self) -> Result<(), OutOfRange> {
+        limits::CLOCK_S.check("now", self.now)?;
+        if let Some(w) = self.wake_at {
+            // A wake-up may lie a plan's length past now.
+            limits::CLOCK_S.check("wake_at", w)?;
+        }
+        for e in &self.events {
+            limits::CLOCK_S.check("event time", e.time())?;
+        }
+        for s in self.solves.iter().flatten() {
+            RECORDED_NODES.check_count("solve nodes", s.nodes)?;
+        }
+        Ok(())
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -214,6 +331,16 @@ fn agent(set: &TaskSet, agent: usize) -> String {
 }
 
 impl EventRecord {
+    pub fn time(&self) -> f64 {
+        match self {
+            EventRecord::Accepted { time, .. }
+            | EventRecord::Rejected { time, .. }
+            | EventRecord::PhaseStarted { time, .. }
+            | EventRecord::Completed { time, .. }
+            | EventRecord::Undone { time, .. } => *time,
+        }
+    }
+
     pub fn of(set: &TaskSet, timed: &Timed) -> EventRecord {
         let time = timed.time;
         match timed.event {
@@ -308,9 +435,9 @@ impl EventRecord {
             ),
             EventRecord::Undone { time, task: t } => (*time, Event::Undone { task: task(t)? }),
         };
-        if !time.is_finite() {
-            return Err(format!("event time {time} is not finite"));
-        }
+        limits::CLOCK_S
+            .check("event time", time)
+            .map_err(|e| e.to_string())?;
         Ok(Timed { time, event })
     }
 }
@@ -337,6 +464,7 @@ impl Update {
                 .map(|c| CommandRecord::of(set, c))
                 .collect(),
             wake_at: decision.wake_at,
+            solves: Some(decision.solves.iter().map(SolveRecord::of).collect()),
         }
     }
 }
@@ -429,6 +557,9 @@ pub fn read(path: &Path) -> Result<Journal, JournalError> {
                         format!("format \"{}\", expected \"{FORMAT}\"", h.format),
                     ));
                 }
+                h.policy
+                    .check()
+                    .map_err(|e| format(number, format!("the header's policy: {e}")))?;
                 let set = task::parse(&h.task_set, &format!("{}:{number}", path.display()))
                     .map_err(|e| format(number, format!("the header's task set: {e}")))?;
                 header = Some((h, set));
@@ -439,7 +570,10 @@ pub fn read(path: &Path) -> Result<Journal, JournalError> {
             (Line::Update(_), None) => {
                 return Err(format(number, "an update before the header".into()));
             }
-            (Line::Update(u), Some(_)) => updates.push((number, u)),
+            (Line::Update(u), Some(_)) => {
+                u.check().map_err(|e| format(number, e.to_string()))?;
+                updates.push((number, u));
+            }
         }
     }
     let (header, set) = header.ok_or_else(|| format(1, "no header: the file is empty".into()))?;
@@ -457,6 +591,9 @@ pub struct Divergence {
     pub now: f64,
     pub recorded: Vec<CommandRecord>,
     pub replayed: Vec<CommandRecord>,
+    /// When the commands agree but the solves did not stop where the recorded ones did: the
+    /// recorded and the replayed solves.
+    pub solves: Option<(Vec<SolveRecord>, Vec<SolveRecord>)>,
 }
 
 /// What a replay found.
@@ -476,7 +613,19 @@ pub fn replay(
     journal: &Journal,
     mut each: impl FnMut(&Executive, &Update),
 ) -> Result<Replay, JournalError> {
-    let policy = Cobos::new(journal.header.policy.config());
+    let config = journal.header.policy.config();
+    // Every solve as it ended, if the journal says so for every update.
+    let script: Option<Vec<SolveEnd>> = journal
+        .updates
+        .iter()
+        .map(|(_, u)| u.solves.as_ref())
+        .collect::<Option<Vec<_>>>()
+        .map(|all| all.into_iter().flatten().map(SolveRecord::end).collect());
+    let scripted = script.is_some();
+    let policy = match script {
+        Some(script) => Cobos::replaying(config, script),
+        None => Cobos::new(config),
+    };
     let mut executive = Executive::new(journal.set.clone(), Box::new(policy));
     let mut result = Replay {
         updates: 0,
@@ -506,12 +655,22 @@ pub fn replay(
         result.updates += 1;
         result.commands += replayed.commands.len();
         each(&executive, &replayed);
-        if replayed.commands != update.commands {
+        let recorded_solves = update.solves.clone().unwrap_or_default();
+        let replayed_solves = replayed.solves.clone().unwrap_or_default();
+        let same_solves = !scripted
+            || (recorded_solves.len() == replayed_solves.len()
+                && recorded_solves
+                    .iter()
+                    .zip(&replayed_solves)
+                    .all(|(r, p)| r.repeated_by(p)));
+        if replayed.commands != update.commands || !same_solves {
             // The job now differs from the recorded one: later events may not even fit it.
             result.divergence = Some(Divergence {
                 line: *line,
                 now: update.now,
                 recorded: update.commands.clone(),
+                solves: (replayed.commands == update.commands)
+                    .then_some((recorded_solves, replayed_solves)),
                 replayed: replayed.commands,
             });
             break;

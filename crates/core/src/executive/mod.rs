@@ -18,7 +18,7 @@ pub mod journal;
 pub mod replay;
 
 pub use baselines::{Da, Md, Ra};
-pub use cobos::{Cobos, CobosConfig, Dispatch};
+pub use cobos::{Cobos, CobosConfig, Dispatch, SolveEnd};
 pub use event::{Command, Describe, Entry, Event, Logged, Timed};
 pub use job::{JobState, Status, TaskRecord};
 
@@ -44,6 +44,9 @@ pub enum ExecError {
     EventTime { time: f64, now: f64 },
     #[error("the policy issued an illegal command: {0}")]
     IllegalCommand(String),
+    /// A time outside [`crate::limits::CLOCK_S`].
+    #[error("{0}")]
+    OutOfRange(String),
 }
 
 /// What a policy decided at one update.
@@ -53,6 +56,9 @@ pub struct Decision {
     /// Call `update` again at this time (seconds) even if nothing happens, for example to
     /// notice that a task overran its plan.
     pub wake_at: Option<f64>,
+    /// How each solve of this decision ended, in order (a journal records them, so that a
+    /// replay can stop each solve where it stopped).
+    pub solves: Vec<SolveEnd>,
 }
 
 /// Counters of a policy's planning work over an episode.
@@ -64,6 +70,9 @@ pub struct PlanStats {
     pub failed_solves: u32,
     /// Times the executive fell back on greedy dispatch.
     pub greedy_fallbacks: u32,
+    /// Solves the wall-clock cap stopped before their node limit: the only results that may
+    /// differ from machine to machine.
+    pub wall_capped: u32,
     /// The first plan's makespan in seconds.
     pub first_makespan: Option<f64>,
 }
@@ -130,6 +139,14 @@ impl Executive {
     /// now. A bad event is refused with an error and changes nothing after it; the events
     /// before it stay recorded.
     pub fn update(&mut self, now: f64, events: &[Timed]) -> Result<Decision, ExecError> {
+        crate::limits::CLOCK_S
+            .check("now", now)
+            .map_err(|e| ExecError::OutOfRange(e.to_string()))?;
+        for timed in events {
+            crate::limits::CLOCK_S
+                .check("event time", timed.time)
+                .map_err(|e| ExecError::OutOfRange(e.to_string()))?;
+        }
         self.job.advance(now)?;
         for timed in events {
             self.job.apply(timed)?;

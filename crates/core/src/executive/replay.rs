@@ -66,6 +66,7 @@ impl Outcome<'_> {
                 "now": d.now,
                 "recorded": d.recorded,
                 "replayed": d.replayed,
+                "solves": d.solves.as_ref().map(|(r, p)| json!({"recorded": r, "replayed": p})),
             })
         });
         json!({
@@ -97,15 +98,23 @@ impl Outcome<'_> {
 
     /// Where the replay's commands first differ from the journal's, as `PATH:LINE: ...`.
     pub fn divergence_message(&self) -> Option<String> {
-        self.replay.divergence.as_ref().map(|d| {
-            format!(
+        self.replay.divergence.as_ref().map(|d| match &d.solves {
+            Some((recorded, replayed)) => format!(
+                "{}:{}: at {:.3} s the replay's solves ended {:?}, the journal recorded {:?}",
+                self.path.display(),
+                d.line,
+                d.now,
+                replayed,
+                recorded
+            ),
+            None => format!(
                 "{}:{}: at {:.3} s the replay commands {:?}, the journal recorded {:?}",
                 self.path.display(),
                 d.line,
                 d.now,
                 d.replayed,
                 d.recorded
-            )
+            ),
         })
     }
 }

@@ -19,7 +19,7 @@ use huub::solver::{
 };
 
 use super::{
-    OBJECTIVE_SCALE, Observed, Problem, ProblemTask, Schedule, SearchStats, Solution,
+    Ended, OBJECTIVE_SCALE, Observed, Problem, ProblemTask, Schedule, SearchStats, Solution,
     SolveSettings, Solver, Status, TaskAgent, bounds, validate,
 };
 
@@ -418,14 +418,30 @@ impl ModelBuilder<'_> {
         } else {
             model.linear(makespan).eq(0).post()?;
         }
-        let penalty_max: i64 = problem
+        // Every task charged its largest penalty over the whole horizon; when that loose bound
+        // would not fit the integers, the problem's own bound (planned lengths), which
+        // `Problem::with_frozen` has checked.
+        let penalty_max: i128 = problem
             .tasks
             .iter()
-            .map(|t| t.agents.iter().map(|ta| ta.penalty).max().unwrap_or(0) * horizon)
+            .map(|t| {
+                t.agents.iter().map(|ta| ta.penalty).max().unwrap_or(0) as i128 * horizon as i128
+            })
             .sum();
+        let loose = horizon as i128 * OBJECTIVE_SCALE as i128 + penalty_max;
+        let cap = crate::limits::MAX_OBJECTIVE_UNITS as i128;
+        let upper = if loose <= cap {
+            loose
+        } else {
+            problem.worst_objective().1.min(cap)
+        } as i64;
         let lower = bounds::root_bound(problem);
-        let upper = Problem::objective_units(horizon, penalty_max);
         if lower > upper {
+            return Err(Stop::Infeasible);
+        }
+        // An incumbent at the root bound is optimal already. Said as a constraint, it would
+        // leave the objective an empty domain, on which huub's lowering panics.
+        if objective_below.is_some_and(|bound| bound <= lower) {
             return Err(Stop::Infeasible);
         }
         let objective = model.new_int_decision(lower..=upper);
@@ -588,6 +604,7 @@ impl Solver for CpSolver {
             solve_time: Duration::ZERO,
             solver: "cp",
             stats: SearchStats::default(),
+            ended: Ended::Complete,
         };
         if let Some((s, obj)) = &incumbent {
             out.status = Status::Feasible;
@@ -616,6 +633,12 @@ impl Solver for CpSolver {
             );
         }
         out.solve_time = entry.elapsed();
+        // The CP search has no node limit: short of a proof, the clock stopped it.
+        if !matches!(out.status, Status::Optimal | Status::Infeasible) {
+            out.ended = Ended::WallCap {
+                at: out.stats.nodes,
+            };
+        }
         out
     }
 }

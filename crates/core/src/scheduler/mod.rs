@@ -16,7 +16,7 @@ pub mod validate;
 pub use problem::{
     Estimate, Frozen, Observed, PlanParams, Problem, ProblemError, ProblemTask, TaskAgent,
 };
-pub use schedule::{Schedule, SearchStats, Solution, Status, TaskTimes};
+pub use schedule::{Ended, Schedule, SearchStats, Solution, Status, TaskTimes};
 pub use validate::{Evaluation, Violation, validate};
 
 use std::time::Duration;
@@ -30,7 +30,8 @@ pub const OBJECTIVE_SCALE: i64 = 1_000_000;
 /// How a solve is run.
 #[derive(Clone, Debug)]
 pub struct SolveSettings {
-    /// Wall-clock budget; the solver returns its best schedule and bound when it runs out.
+    /// Wall-clock budget; the solver returns its best schedule and bound when it runs out. Where
+    /// results must not depend on the machine it is only a safety cap behind `node_limit`.
     pub time_limit: Duration,
     /// A schedule to start from, such as the previous plan during online re-planning. It is used
     /// only if it is valid for the problem.

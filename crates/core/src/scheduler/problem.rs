@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::limits::{self, OutOfRange};
 use crate::task::{AgentIdx, PerPhase, Phase, TaskIdx, TaskSet};
 
 use super::OBJECTIVE_SCALE;
@@ -38,7 +39,9 @@ impl Default for PlanParams {
     }
 }
 
-/// Seconds to whole ticks: rounded to nearest, and at least one tick when positive.
+/// Seconds to whole ticks: rounded to nearest, and at least one tick when positive. The
+/// problem checks its estimates ([`limits::ESTIMATE_S`]) and tick ([`limits::TICK_S`]) first,
+/// which keeps the result below 1e10; out of range, the cast saturates rather than wraps.
 pub fn seconds_to_ticks(seconds: f64, tick: f64) -> i64 {
     if seconds <= 0.0 {
         0
@@ -140,16 +143,19 @@ pub struct Problem {
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ProblemError {
-    #[error("tick must be finite and > 0, got {0}")]
-    BadTick(f64),
-    #[error("lambda must be finite and >= 0, got {0}")]
-    BadLambda(f64),
+    /// The tick, lambda or an estimate is outside its range.
+    #[error("{0}")]
+    OutOfRange(OutOfRange),
+    /// In-range numbers whose worst schedule would overflow the integer objective.
+    #[error(
+        "the objective could reach {units:.3e} units ({horizon} ticks of makespan), more than the {max:.3e} the solvers count exactly: use a coarser tick, a smaller lambda or shorter durations",
+        max = limits::MAX_OBJECTIVE_UNITS as f64
+    )]
+    TooLarge { units: f64, horizon: i128 },
     #[error("at most 64 resources are supported, the task set declares {0}")]
     TooManyResources(usize),
     #[error("the duration table has no entry for task {task} option {option}")]
     EstimateShape { task: String, option: usize },
-    #[error("duration estimate for task {task} is not finite or negative")]
-    BadEstimate { task: String },
     #[error("observed task index {0} does not exist")]
     UnknownTask(TaskIdx),
     #[error("task {task}: observed agent {agent} is not allowed for it")]
@@ -172,12 +178,12 @@ impl Problem {
         params: &PlanParams,
         frozen: &Frozen,
     ) -> Result<Problem, ProblemError> {
-        if !(params.tick.is_finite() && params.tick > 0.0) {
-            return Err(ProblemError::BadTick(params.tick));
-        }
-        if !(params.lambda.is_finite() && params.lambda >= 0.0) {
-            return Err(ProblemError::BadLambda(params.lambda));
-        }
+        limits::TICK_S
+            .check("tick", params.tick)
+            .map_err(ProblemError::OutOfRange)?;
+        limits::LAMBDA
+            .check("lambda", params.lambda)
+            .map_err(ProblemError::OutOfRange)?;
         if set.resources.len() > 64 {
             return Err(ProblemError::TooManyResources(set.resources.len()));
         }
@@ -194,10 +200,11 @@ impl Problem {
                             option: o,
                         });
                     };
-                    if secs.iter().any(|s| !s.is_finite() || *s < 0.0) {
-                        return Err(ProblemError::BadEstimate {
-                            task: task.id.clone(),
-                        });
+                    for (phase, s) in Phase::ALL.iter().zip(secs) {
+                        let field = format!("task {}: {} estimate", task.id, phase.name());
+                        limits::ESTIMATE_S
+                            .check(&field, *s)
+                            .map_err(ProblemError::OutOfRange)?;
                     }
                 }
             }
@@ -250,7 +257,7 @@ impl Problem {
                 observed,
             });
         }
-        Ok(Problem {
+        let problem = Problem {
             agents: set.agents.clone(),
             resources: set.resources.clone(),
             tasks,
@@ -258,7 +265,54 @@ impl Problem {
             tick: params.tick,
             lambda: params.lambda,
             start_after_predecessors: false,
-        })
+        };
+        let (horizon, units) = problem.worst_objective();
+        if units > limits::MAX_OBJECTIVE_UNITS as i128 {
+            return Err(ProblemError::TooLarge {
+                units: units as f64,
+                horizon,
+            });
+        }
+        Ok(problem)
+    }
+
+    /// The horizon and an upper bound on the objective of any schedule a solver may look at,
+    /// in `i128` so that they cannot wrap: the makespan is at most the horizon, a task not
+    /// started lasts its planned length, and one under way at most the horizon.
+    pub fn worst_objective(&self) -> (i128, i128) {
+        let mut h = self.now as i128;
+        for t in &self.tasks {
+            if let Some(end) = t.observed.and_then(|o| o.end) {
+                h = h.max(end as i128);
+            }
+        }
+        for t in &self.tasks {
+            if !t.observed.is_some_and(|o| o.is_completed()) {
+                h += t
+                    .agents
+                    .iter()
+                    .map(|a| a.total() as i128)
+                    .max()
+                    .unwrap_or(0);
+            }
+        }
+        let mut units = h * OBJECTIVE_SCALE as i128;
+        for t in &self.tasks {
+            let penalty = |a: &TaskAgent| a.penalty as i128;
+            units += match t.observed {
+                None => t
+                    .agents
+                    .iter()
+                    .map(|a| penalty(a) * a.total() as i128)
+                    .max()
+                    .unwrap_or(0),
+                Some(o) => {
+                    let p = t.agents.iter().map(penalty).max().unwrap_or(0);
+                    p * (o.end.map_or(h, |e| e as i128) - o.start as i128).max(0)
+                }
+            };
+        }
+        (h, units)
     }
 
     /// A time by which some optimal schedule has finished: every task run one after another

@@ -63,6 +63,29 @@ impl Status {
     }
 }
 
+/// What ended a solve. A search stopped by its node limit ends the same way on every machine;
+/// one stopped by the wall clock does not, and a replay reproduces it from the node it
+/// stopped at (see `executive::journal`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ended {
+    /// The search ran to its end: the status is proven (optimal or infeasible).
+    Complete,
+    /// The node limit stopped the search at node `at`.
+    NodeLimit { at: u64 },
+    /// The wall-clock budget stopped the search at node `at`.
+    WallCap { at: u64 },
+}
+
+impl Ended {
+    pub fn name(self) -> &'static str {
+        match self {
+            Ended::Complete => "complete",
+            Ended::NodeLimit { .. } => "node_limit",
+            Ended::WallCap { .. } => "wall_cap",
+        }
+    }
+}
+
 /// Counters a solver reports about its search.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SearchStats {
@@ -82,6 +105,7 @@ pub struct Solution {
     pub solve_time: std::time::Duration,
     pub solver: &'static str,
     pub stats: SearchStats,
+    pub ended: Ended,
 }
 
 impl Solution {

@@ -9,12 +9,18 @@
 //!
 //! A `cobos` or `cobos-paper` name may carry settings after colons, for experiments:
 //! `cobos:estimate=mean:lambda=0.5:overrun=false:rollout=16:margin=2` (estimate `mean`,
-//! `sample` or `qNN`, a quantile in percent; `rollout=0` is the paper's dispatch).
+//! `sample` or `qNN`, a quantile in percent; `rollout=0` is the paper's dispatch). Each number
+//! has its range in [`crate::limits`]: lambda [`LAMBDA`](crate::limits::LAMBDA), rollout
+//! [`ROLLOUT_SAMPLES`](crate::limits::ROLLOUT_SAMPLES), margin
+//! [`MARGIN_TICKS`](crate::limits::MARGIN_TICKS), qNN
+//! [`QUANTILE_PERCENT`](crate::limits::QUANTILE_PERCENT).
 
 use std::time::Duration;
 
 use crate::executive::baselines::TaskDurations;
+use crate::executive::cobos::{NODE_LIMIT, WALL_CAP};
 use crate::executive::{Cobos, CobosConfig, Da, Dispatch, Md, Policy, Ra};
+use crate::limits::{self, Range};
 use crate::scheduler::{Estimate, PlanParams};
 use crate::task::{AgentDurations, TaskSet};
 
@@ -75,15 +81,33 @@ pub fn paper() -> Method {
     }
 }
 
+/// The method names and settings, for messages.
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN:lambda=X:overrun=true|false:rollout=N:margin=X)";
+
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error(
-    "unknown method \"{0}\": expected cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN:lambda=X:overrun=true|false:rollout=N:margin=X)"
-)]
-pub struct UnknownMethod(pub String);
+pub enum UnknownMethod {
+    #[error("unknown method \"{0}\": expected {SPEC}")]
+    Name(String),
+    #[error("method \"{method}\": {problem}")]
+    Setting { method: String, problem: String },
+}
 
 impl Method {
     pub fn parse(name: &str) -> Result<Method, UnknownMethod> {
-        let bad = || UnknownMethod(name.to_string());
+        let bad = || UnknownMethod::Name(name.to_string());
+        let setting_error = |problem: String| UnknownMethod::Setting {
+            method: name.to_string(),
+            problem,
+        };
+        // A number of setting `key`, within `range`.
+        let number = |key: &str, value: &str, range: &Range| -> Result<f64, UnknownMethod> {
+            let v: f64 = value
+                .parse()
+                .map_err(|_| setting_error(format!("{key}={value} is not a number")))?;
+            range
+                .check(key, v)
+                .map_err(|e| setting_error(e.to_string()))
+        };
         let (base, settings) = name.split_once(':').unwrap_or((name, ""));
         let mut method = match base {
             "cobos" => improved(),
@@ -110,25 +134,24 @@ impl Method {
                     *estimate = match value {
                         "mean" => PlanEstimate::Mean,
                         "sample" => PlanEstimate::Sample,
-                        q if q.starts_with('q') => {
-                            let p: f64 = q[1..].parse().map_err(|_| bad())?;
-                            if !(0.0 < p && p < 100.0) {
-                                return Err(bad());
-                            }
-                            PlanEstimate::Quantile(p / 100.0)
-                        }
+                        q if q.starts_with('q') => PlanEstimate::Quantile(
+                            number("estimate q", &q[1..], &limits::QUANTILE_PERCENT)? / 100.0,
+                        ),
                         _ => return Err(bad()),
                     }
                 }
-                "lambda" => {
-                    *lambda = value.parse().map_err(|_| bad())?;
-                    if !(lambda.is_finite() && *lambda >= 0.0) {
-                        return Err(bad());
-                    }
-                }
+                "lambda" => *lambda = number("lambda", value, &limits::LAMBDA)?,
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
-                "rollout" => *rollout = value.parse().map_err(|_| bad())?,
-                "margin" => *margin = value.parse().map_err(|_| bad())?,
+                "rollout" => {
+                    let n: u64 = value.parse().map_err(|_| {
+                        setting_error(format!("rollout={value} is not a whole number"))
+                    })?;
+                    limits::ROLLOUT_SAMPLES
+                        .check_count("rollout", n)
+                        .map_err(|e| setting_error(e.to_string()))?;
+                    *rollout = n as usize;
+                }
+                "margin" => *margin = number("margin", value, &limits::MARGIN_TICKS)?,
                 _ => return Err(bad()),
             }
         }
@@ -139,6 +162,8 @@ impl Method {
 /// Solver budgets of the online planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Budget {
+    /// The wall-clock cap of a re-plan: a safety net, large enough that the node limit ends
+    /// every solve of the paper's cases.
     pub time: Duration,
     /// Search nodes per re-plan; keeps results independent of the machine's speed.
     pub nodes: Option<u64>,
@@ -147,8 +172,8 @@ pub struct Budget {
 impl Default for Budget {
     fn default() -> Self {
         Budget {
-            time: Duration::from_millis(100),
-            nodes: Some(10_000),
+            time: WALL_CAP,
+            nodes: Some(NODE_LIMIT),
         }
     }
 }

@@ -16,6 +16,7 @@ use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::record::{COLUMNS, EpisodeKey, EpisodeRecord};
+use crate::limits;
 
 /// Why a study file cannot be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -328,11 +329,15 @@ fn parse_row(row: &str) -> Result<EpisodeRecord, String> {
     };
     let planned_makespan = match fields[6] {
         "" => None,
-        _ => Some(float(field(6))?),
+        _ => Some(in_range(field(6), &limits::MAKESPAN_S)?),
     };
+    let case: u8 = int(field(0))?;
+    if !(1..=8).contains(&case) {
+        return Err(format!("column case: {case} is not a case (1-8)"));
+    }
     Ok(EpisodeRecord {
         key: EpisodeKey {
-            case: int(field(0))?,
+            case,
             method: method.to_string(),
             dist_seed: int(field(2))?,
             schedule_seed: int(field(3))?,
@@ -340,13 +345,13 @@ fn parse_row(row: &str) -> Result<EpisodeRecord, String> {
             det_job,
         },
         planned_makespan,
-        final_makespan: float(field(7))?,
-        normalized_makespan: float(field(8))?,
+        final_makespan: in_range(field(7), &limits::MAKESPAN_S)?,
+        normalized_makespan: in_range(field(8), &limits::NORMALIZED)?,
         rejections: int(field(9))?,
         replans: int(field(10))?,
-        solve_ms_p50: float(field(11))?,
-        solve_ms_max: float(field(12))?,
-        wall_ms: float(field(13))?,
+        solve_ms_p50: in_range(field(11), &limits::MEASURED_MS)?,
+        solve_ms_max: in_range(field(12), &limits::MEASURED_MS)?,
+        wall_ms: in_range(field(13), &limits::MEASURED_MS)?,
     })
 }
 
@@ -357,6 +362,14 @@ fn int<T: std::str::FromStr>((column, s): (&str, &str)) -> Result<T, String> {
     }
     s.parse()
         .map_err(|_| format!("column {column}: {s:?} is not an unsigned integer in range"))
+}
+
+/// A number of `column` within `range` (a makespan of 1e300 s would only break the plot).
+fn in_range(field: (&str, &str), range: &limits::Range) -> Result<f64, String> {
+    let v = float(field)?;
+    range
+        .check(&format!("column {}:", field.0), v)
+        .map_err(|e| e.to_string())
 }
 
 fn float((column, s): (&str, &str)) -> Result<f64, String> {
@@ -564,6 +577,15 @@ mod tests {
 
         let e = parse_err(&format!("{header}{}", good.replace(",true,", ",yes,")));
         assert_eq!(e, "e.csv:2: column det_job: \"yes\" is not true or false");
+
+        // Numbers out of their range (crate::limits) are errors too.
+        let e = parse_err(&format!("{header}{}", good.replace(",123,", ",1e300,")));
+        assert_eq!(
+            e,
+            "e.csv:2: column final_makespan: 1e300 is out of range [0, 1e7] s"
+        );
+        let e = parse_err(&format!("{header}{}", good.replace("1,cobos", "9,cobos")));
+        assert_eq!(e, "e.csv:2: column case: 9 is not a case (1-8)");
 
         let e = parse_err(&format!("{header}{good}{}", good.replacen(",", ",,", 1)));
         assert_eq!(e, "e.csv:3: expected 14 fields, found 15");

@@ -78,13 +78,22 @@ pub fn lower_bound(
     Some((makespan, solution.status == Status::Optimal))
 }
 
+/// What running an episode measured besides its record.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Solves {
+    /// Every re-plan time, in milliseconds.
+    pub ms: Vec<f64>,
+    /// Re-plans the wall-clock cap stopped before their node limit.
+    pub wall_capped: u32,
+}
+
 /// Runs one episode of the grid.
 pub fn run_episode(
     key: &EpisodeKey,
     bound: f64,
     world: &WorldConfig,
     budget: methods::Budget,
-) -> Result<(EpisodeRecord, Vec<f64>), String> {
+) -> Result<(EpisodeRecord, Solves), String> {
     let label = || {
         format!(
             "case {} {} dist {} schedule {} sim {} det_job {}",
@@ -118,5 +127,11 @@ pub fn run_episode(
         solve_ms_max: sorted.last().copied().unwrap_or(0.0),
         wall_ms: episode.wall_ms,
     };
-    Ok((record, stats.solve_ms))
+    Ok((
+        record,
+        Solves {
+            ms: stats.solve_ms,
+            wall_capped: stats.wall_capped,
+        },
+    ))
 }

@@ -84,7 +84,10 @@ impl Shard {
             k.trim().parse().map_err(|_| bad())?,
             n.trim().parse().map_err(|_| bad())?,
         );
-        if count == 0 || index >= count {
+        crate::limits::SHARDS
+            .check_count("--shard N", count as u64)
+            .map_err(|e| e.to_string())?;
+        if index >= count {
             return Err(bad());
         }
         Ok(Shard { index, count })
@@ -116,7 +119,8 @@ pub struct StudyRun {
     pub ran: usize,
     /// Every re-plan time of the episodes run now, in milliseconds.
     pub solve_ms: Vec<f64>,
-    /// Re-plans that hit the wall-clock budget (results may then depend on the machine).
+    /// Re-plans the wall-clock cap stopped before their node limit (only their results may
+    /// depend on the machine).
     pub over_budget: usize,
     pub wall: Duration,
     /// Lower bounds that were not proven optimal within their budget.
@@ -191,8 +195,7 @@ pub fn run(config: &StudyConfig, out: &Path) -> Result<StudyRun, StudyError> {
         .progress_chars("=> "),
     );
     let writer = Mutex::new(());
-    let budget_ms = config.budget.time.as_secs_f64() * 1e3;
-    let outcomes: Vec<Result<Vec<f64>, StudyError>> =
+    let outcomes: Vec<Result<super::episode::Solves, StudyError>> =
         todo.par_iter()
             .map(|key| {
                 let bound = bounds[&(key.case, key.dist_seed, key.sim_seed)].0;
@@ -212,8 +215,8 @@ pub fn run(config: &StudyConfig, out: &Path) -> Result<StudyRun, StudyError> {
     bar.finish_and_clear();
     for outcome in outcomes {
         let solves = outcome?;
-        result.over_budget += solves.iter().filter(|&&ms| ms > budget_ms).count();
-        result.solve_ms.extend(solves);
+        result.over_budget += solves.wall_capped as usize;
+        result.solve_ms.extend(solves.ms);
         result.ran += 1;
     }
     // Sorted rows: the file's bytes do not depend on thread scheduling.

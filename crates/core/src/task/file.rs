@@ -271,7 +271,8 @@ goal  = [0.50,  0.00, 0.0, 1.5708]
                     options: vec![
                         TaskOption {
                             agent: 2,
-                            duration: fixed3(0.1 + 0.2, 1e-300, 12345678.901234567),
+                            // In range (at most a day) but awkward to write back exactly.
+                            duration: fixed3(0.1 + 0.2, 1e-300, 86399.99999999999),
                             reject: 1.0 / 3.0,
                         },
                         TaskOption {
@@ -301,7 +302,7 @@ goal  = [0.50,  0.00, 0.0, 1.5708]
                                             weight: 0.7,
                                         },
                                         Mode {
-                                            mean: 1e20,
+                                            mean: 86_400.0,
                                             std: 3.0,
                                             weight: 0.3,
                                         },

@@ -6,17 +6,24 @@
 //! | path | what |
 //! |---|---|
 //! | `cell/robot/<link>`, `cell/blocks/<id>`, `cell/hand` | bodies: a pose per frame, shapes once |
-//! | `cell/table`, `cell/zones/<name>` | the table, the plate and the named volumes |
+//! | `cell/robot/<body>/visual/<link>` | the Panda's links: our primitives, or its meshes ([`meshes`]) |
+//! | `cell/table`, `cell/zones/<name>` (and `/label`) | the table, the plate and the named volumes |
 //! | `cell/tcp_path` | where the TCP has been |
-//! | `schedule/gantt/{plan,actual,now,lanes}` | plan against actual, one lane pair per agent |
+//! | `schedule/gantt/{plan,actual}` (`_outline`, `_labels`) | plan against actual, a lane pair per agent |
+//! | `schedule/gantt/{now,now_label,lanes,grid,axis,axis_labels,legend,frame}` | the chart around them |
 //! | `schedule/graph` | tasks and their dependencies, coloured by status |
-//! | `plots/{predicted_makespan_s,solve_ms,separation_m,joint_limit_use,evading}` | scalars |
-//! | `events` | every event into and command out of the executive |
+//! | `plots/{predicted_makespan_s,solve_ms,joint_limit_use}` | scalars |
+//! | `plots/{separation_m,clearance_m,protective_distance_m}` | the hand against the limits |
+//! | `plots/markers/{evasion,stop,rejection}` | the moments the work was interrupted |
+//! | `events` | every event into and command out of the executive, evasions and stops |
 //!
-//! Timelines: `sim_time` (simulated seconds) and `step` (physics steps). The 3D poses are
-//! thinned to [`FRAME_RATE`], which keeps a 16-task episode's file to a few megabytes.
+//! Timelines: `sim_time` (simulated seconds; the blueprint opens on it, playing in real time)
+//! and `step` (physics steps, for looking at single steps). The SDK's wall-clock `log_time` is
+//! turned off: it only says when the file was written. The 3D poses are thinned to
+//! [`FRAME_RATE`], which keeps a 16-task episode's file to a few megabytes.
 
 pub mod cell;
+pub mod meshes;
 pub mod schedule;
 
 use std::path::{Path, PathBuf};
@@ -50,7 +57,13 @@ pub enum VizError {
     Connect { url: String, why: String },
     #[error("the recording could not be completed: {0}")]
     Flush(String),
+    #[error("cannot use the Panda meshes at {path} (${env}): {why}", env = meshes::MESHES_ENV)]
+    Meshes { path: PathBuf, why: String },
 }
+
+/// The clearance the hand must keep from the robot at all times (m): the safety monitor's
+/// allowance holds it (`tandem_twin::safety`), and the safety plot draws it as a line.
+pub const CLEARANCE_M: f64 = 0.10;
 
 /// Streams an episode to rerun. Implements [`Telemetry`], so the episode never sees rerun.
 pub struct Recorder {
@@ -58,13 +71,28 @@ pub struct Recorder {
     cell: cell::CellLog,
     schedule: schedule::ScheduleLog,
     next_frame: f64,
+    /// When the evasion under way started, and the hand's distance then.
+    evading_since: Option<f64>,
     /// Entity paths logged so far (for tests and the bench's report).
     entities: std::collections::BTreeSet<String>,
 }
 
 impl Recorder {
-    /// A recording into `sink`, named `recording` (the episode's name in the viewer).
+    /// A recording into `sink`, named `recording` (the episode's name in the viewer). The
+    /// Panda is drawn from the meshes `$TANDEM_PANDA_MESHES` points at, if it is set
+    /// ([`meshes`]); a folder without them is an error, not a silent fallback.
     pub fn new(sink: &Sink, recording: &str) -> Result<Recorder, VizError> {
+        let meshes = meshes::PandaMeshes::from_env()?;
+        Ok(Self::open(sink, recording)?.with_panda_meshes(meshes))
+    }
+
+    /// Draw the Panda from `meshes` (or, with `None`, from our primitives).
+    pub fn with_panda_meshes(mut self, meshes: Option<meshes::PandaMeshes>) -> Self {
+        self.cell.meshes = meshes;
+        self
+    }
+
+    fn open(sink: &Sink, recording: &str) -> Result<Recorder, VizError> {
         let builder = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_name(recording)
             .send_properties(true);
@@ -82,11 +110,14 @@ impl Recorder {
                     })?
             }
         };
+        // Wall-clock time of logging: a third timeline that says nothing about the episode.
+        rec.set_log_time_enabled(false);
         Ok(Recorder {
             rec,
             cell: cell::CellLog::default(),
             schedule: schedule::ScheduleLog::default(),
             next_frame: 0.0,
+            evading_since: None,
             entities: Default::default(),
         })
     }
@@ -175,9 +206,12 @@ impl Telemetry for Recorder {
         };
         self.cell.start(&mut out, cell);
         self.schedule.start(&mut out, set);
+        log_series_styles(&mut out);
     }
 
     fn tick(&mut self, view: &TickView<'_>) {
+        // Evasions are marked when they start and end, whatever the frame thinning drops.
+        self.mark_evasion(view);
         if view.time + 1e-9 < self.next_frame {
             return;
         }
@@ -192,13 +226,13 @@ impl Telemetry for Recorder {
         if let Some(d) = view.separation {
             out.log("plots/separation_m", &rerun::Scalars::single(d));
         }
+        out.log("plots/clearance_m", &rerun::Scalars::single(CLEARANCE_M));
+        if let Some(d) = protective_distance(view) {
+            out.log("plots/protective_distance_m", &rerun::Scalars::single(d));
+        }
         out.log(
             "plots/joint_limit_use",
             &rerun::Scalars::single(view.joint_limit_use),
-        );
-        out.log(
-            "plots/evading",
-            &rerun::Scalars::single(if view.evading { 1.0 } else { 0.0 }),
         );
     }
 
@@ -211,7 +245,135 @@ impl Telemetry for Recorder {
         self.schedule.update(&mut out, view);
     }
 
+    fn stopped(&mut self, time: f64, why: &str) {
+        self.set_time(time, (time * 1000.0).round() as u64);
+        let mut out = Out {
+            rec: &self.rec,
+            entities: &mut self.entities,
+        };
+        out.log("plots/markers/stop", &rerun::Scalars::single(0.0));
+        out.log(
+            "events",
+            &rerun::TextLog::new(format!("stopped: {why}")).with_level(rerun::TextLogLevel::ERROR),
+        );
+    }
+
     fn finish(&mut self, _time: f64) {}
+}
+
+impl Recorder {
+    /// An evasion's start: a marker on the safety plot at the hand's distance then, and a
+    /// warning in the log; its end: a line in the log with how long it took.
+    fn mark_evasion(&mut self, view: &TickView<'_>) {
+        let started = view.evading && self.evading_since.is_none();
+        let ended = !view.evading && self.evading_since.is_some();
+        if !started && !ended {
+            return;
+        }
+        self.set_time(view.time, view.step);
+        let mut out = Out {
+            rec: &self.rec,
+            entities: &mut self.entities,
+        };
+        if started {
+            self.evading_since = Some(view.time);
+            let at = view.separation.unwrap_or(0.0);
+            out.log("plots/markers/evasion", &rerun::Scalars::single(at));
+            let text = match view.separation {
+                Some(d) => format!("robot evades: the hand is {d:.2} m away"),
+                None => "robot evades: the hand is not tracked".to_string(),
+            };
+            out.log(
+                "events",
+                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
+            );
+        } else if let Some(since) = self.evading_since.take() {
+            out.log(
+                "events",
+                &rerun::TextLog::new(format!(
+                    "robot resumes after evading {:.1} s",
+                    view.time - since
+                ))
+                .with_level(rerun::TextLogLevel::INFO),
+            );
+        }
+    }
+}
+
+/// The protective separation distance the safety monitor used this tick (m).
+///
+/// HOOK: the twin's `TickView` is getting `protective_distance_m` (and `speed_scale`) from the
+/// speed-and-separation monitor; once it has them, return `view.protective_distance_m` here
+/// (and mark `speed_scale == 0` as a stop). Until then the safety plot shows the hand's
+/// distance against the fixed clearance only.
+fn protective_distance(_view: &TickView<'_>) -> Option<f64> {
+    None
+}
+
+/// Names, colours and markers of the plotted series, once, so the legends read in words.
+fn log_series_styles(out: &mut Out<'_>) {
+    let line = |out: &mut Out<'_>, path: &str, name: &str, color: [u8; 4], width: f32| {
+        out.log_static(
+            path,
+            &rerun::SeriesLines::new()
+                .with_names([name])
+                .with_colors([color])
+                .with_widths([width]),
+        );
+    };
+    line(
+        out,
+        "plots/separation_m",
+        "hand to robot (m)",
+        [80, 200, 120, 255],
+        2.0,
+    );
+    line(
+        out,
+        "plots/clearance_m",
+        "clearance 0.10 m",
+        [255, 80, 80, 255],
+        1.5,
+    );
+    line(
+        out,
+        "plots/protective_distance_m",
+        "protective distance (m)",
+        [255, 170, 40, 255],
+        1.5,
+    );
+    line(
+        out,
+        "plots/joint_limit_use",
+        "joint-limit use",
+        [120, 170, 255, 255],
+        2.0,
+    );
+    let marker = |out: &mut Out<'_>, path: &str, name: &str, color: [u8; 4], shape| {
+        out.log_static(
+            path,
+            &rerun::SeriesPoints::new()
+                .with_names([name])
+                .with_colors([color])
+                .with_markers([shape])
+                .with_marker_sizes([9.0]),
+        );
+    };
+    use rerun::components::MarkerShape;
+    marker(
+        out,
+        "plots/markers/evasion",
+        "evasion starts",
+        [255, 120, 40, 255],
+        MarkerShape::Down,
+    );
+    marker(
+        out,
+        "plots/markers/stop",
+        "stop",
+        [255, 40, 40, 255],
+        MarkerShape::Cross,
+    );
 }
 
 /// The default recording path of `tandem run`.

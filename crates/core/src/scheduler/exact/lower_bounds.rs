@@ -115,16 +115,24 @@ impl Search<'_> {
                 node.penalty + node.penalty_floor,
             ));
         }
-        if self.n_agents != 2 || self.flexible_mask == 0 {
+        if self.n_agents != 2 || self.flexible_mask == 0 || !self.split_fits {
             return bound;
         }
         let load = self.loads(node, unplaced, area_free);
         let flexible = unplaced & self.flexible_mask;
+        if !self.splits.contains_key(&flexible) {
+            // The tables are rebuilt the same way when needed again, so forgetting them costs
+            // time only: memory stays bounded whatever the node limit.
+            if self.split_entries > SPLIT_CACHE_ENTRIES {
+                self.splits.clear();
+                self.split_entries = 0;
+            }
+            let split = Split::of(&self.work, flexible);
+            self.split_entries += split.agent1.len();
+            self.splits.insert(flexible, split);
+        }
         let work = &self.work;
-        let split = self
-            .splits
-            .entry(flexible)
-            .or_insert_with(|| Split::of(work, flexible));
+        let split = &self.splits[&flexible];
         // Penalties outside the flexible tasks are known exactly or by their floor.
         let mut other_penalty = node.penalty + node.penalty_floor;
         let mut rest = flexible;
@@ -316,6 +324,14 @@ pub(super) fn switch_price(w: &Work) -> f64 {
 pub(super) fn div_ceil(a: i64, b: i64) -> i64 {
     (a + b - 1).div_euclid(b)
 }
+
+/// The largest agent-0 work, in ticks, over all flexible tasks for which the split bound is
+/// used: a table has one entry per tick of it. The paper's cases at 1 s ticks need about a
+/// thousand; a fine tick on long tasks would need millions per table, so the search does
+/// without this bound there (the other bounds keep it exact, only slower to prove).
+pub(super) const SPLIT_WORK_TICKS: i64 = 1 << 16;
+/// Table entries kept over all sets of unplaced tasks before the cache is emptied.
+pub(super) const SPLIT_CACHE_ENTRIES: usize = 1 << 22;
 
 /// The ways to split a set of flexible tasks between two agents, by agent 0's work `w0`:
 /// the least agent-1 work and, separately, the least penalty among splits with that `w0`.

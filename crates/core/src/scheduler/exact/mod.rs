@@ -33,8 +33,8 @@ use lower_bounds::{SortedChoices, Split, switch_price};
 use memo::{Memo, SetHasher};
 
 use super::{
-    Problem, Schedule, SearchStats, Solution, SolveSettings, Solver, Status, TaskTimes, bounds,
-    validate,
+    Ended, Problem, Schedule, SearchStats, Solution, SolveSettings, Solver, Status, TaskTimes,
+    bounds, validate,
 };
 
 /// At most this many agents and resources in the fast path (the spec allows 8 agents).
@@ -88,6 +88,7 @@ impl Solver for ExactSearch {
                     solve_time: started.elapsed(),
                     solver: "exact",
                     stats: SearchStats::default(),
+                    ended: Ended::Complete,
                 };
             }
         };
@@ -98,6 +99,7 @@ impl Solver for ExactSearch {
         }
         let bound = search.run();
         let timed_out = search.timed_out;
+        let ended = search.stopped.unwrap_or(Ended::Complete);
         let stats = SearchStats {
             nodes: search.nodes,
             solutions: search.solutions,
@@ -136,6 +138,7 @@ impl Solver for ExactSearch {
             solve_time: started.elapsed(),
             solver: "exact",
             stats,
+            ended,
         }
     }
 }
@@ -282,12 +285,18 @@ struct Search<'a> {
     first_only: bool,
     /// Integer two-agent splits of flexible work, per set of unplaced flexible tasks.
     splits: HashMap<u128, Split, BuildHasherDefault<SetHasher>>,
+    /// Table entries in `splits`.
+    split_entries: usize,
+    /// The flexible work is small enough for the split tables (see `SPLIT_WORK_TICKS`).
+    split_fits: bool,
     flexible_mask: u128,
     /// Child buffers per depth.
     kids: Vec<Vec<Kid>>,
     deadline: Instant,
     node_limit: u64,
     timed_out: bool,
+    /// What set `timed_out`, and at which node.
+    stopped: Option<Ended>,
     nodes: u64,
     solutions: u64,
     dominance: bool,
@@ -324,6 +333,10 @@ impl<'a> Search<'a> {
         let flexible_mask = (0..open.len())
             .filter(|&k| work[k].flexible)
             .fold(0u128, |m, k| m | 1 << k);
+        let split_fits = (0..open.len())
+            .filter(|&k| work[k].flexible)
+            .try_fold(0i64, |sum, k| sum.checked_add(work[k].on[0]))
+            .is_some_and(|sum| sum <= lower_bounds::SPLIT_WORK_TICKS);
         Ok(Search {
             problem,
             shape,
@@ -352,11 +365,14 @@ impl<'a> Search<'a> {
             deferred: INF,
             first_only: false,
             splits: HashMap::default(),
+            split_entries: 0,
+            split_fits,
             flexible_mask,
             kids: vec![Vec::new(); problem.tasks.len() + 1],
             deadline,
             node_limit: u64::MAX,
             timed_out: false,
+            stopped: None,
             nodes: 0,
             solutions: 0,
             dominance,
@@ -486,10 +502,17 @@ impl<'a> Search<'a> {
     /// Explores `node`; returns a lower bound on its subtree (exact when fully explored).
     fn dfs(&mut self, node: &Node, bound: i64) -> i64 {
         self.nodes += 1;
-        if self.nodes >= self.node_limit
-            || (self.nodes & 15 == 0 && Instant::now() >= self.deadline)
-        {
-            self.timed_out = true;
+        // The node limit is checked first and on every node, the clock every 16 nodes: a
+        // search stopped by the clock at node N stops at the same place with a limit of N.
+        if !self.timed_out {
+            let at = self.nodes;
+            if at >= self.node_limit {
+                self.timed_out = true;
+                self.stopped = Some(Ended::NodeLimit { at });
+            } else if at & 15 == 0 && Instant::now() >= self.deadline {
+                self.timed_out = true;
+                self.stopped = Some(Ended::WallCap { at });
+            }
         }
         if node.placed == self.all_placed() {
             let (obj, sched) = self.finish();

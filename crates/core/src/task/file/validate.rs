@@ -3,9 +3,9 @@
 //! the position of the value (or key) that is wrong.
 
 use std::collections::HashMap;
-use std::ops::Range;
 
 use super::raw::{RawAgentDuration, RawBlock, RawDuration, RawFile, RawResources, RawTask, S};
+use crate::limits::{self, Range};
 use crate::task::model::{
     Block, BlockShape, Duration, Mode, PerPhase, Phase, Task, TaskOption, TaskSet,
 };
@@ -18,13 +18,13 @@ pub(super) const WEIGHT_TOLERANCE: f64 = 1e-6;
 /// A problem and where it is; `file.rs` turns it into a `LoadError`.
 #[derive(Debug)]
 pub(super) struct Problem {
-    pub span: Option<Range<usize>>,
+    pub span: Option<std::ops::Range<usize>>,
     pub message: String,
 }
 
 type Result<T> = std::result::Result<T, Problem>;
 
-fn at<T>(span: Range<usize>, message: String) -> Result<T> {
+fn at<T>(span: std::ops::Range<usize>, message: String) -> Result<T> {
     Err(Problem {
         span: Some(span),
         message,
@@ -37,6 +37,21 @@ pub(super) fn is_valid_id(id: &str) -> bool {
         && id
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
+/// A count (of tasks, resources) within its range.
+fn count(range: &Range, what: &str, n: usize, span: std::ops::Range<usize>) -> Result<()> {
+    range
+        .check_count(what, n as u64)
+        .map(|_| ())
+        .or_else(|e| at(span, e.to_string()))
+}
+
+/// A number within its range; the error names the field and the range, at the value.
+fn in_range(range: &Range, field: String, value: &S<f64>) -> Result<f64> {
+    range
+        .check(&field, *value.get_ref())
+        .or_else(|e| at(value.span(), e.to_string()))
 }
 
 fn check_id(kind: &str, id: &S<String>) -> Result<()> {
@@ -112,9 +127,30 @@ pub(super) fn build(raw: RawFile) -> Result<TaskSet> {
     }
     let (agents, agent_index) = name_list("agent", agents_raw.get_ref())?;
     let (resources, resource_index) = match &raw.resources {
-        Some(list) => name_list("resource", list.get_ref())?,
+        Some(list) => {
+            count(
+                &limits::RESOURCES,
+                "resources",
+                list.get_ref().len(),
+                list.span(),
+            )?;
+            name_list("resource", list.get_ref())?
+        }
         None => (Vec::new(), HashMap::new()),
     };
+    // Counts before anything is built from them: a file of a million tasks is refused, not
+    // scheduled for hours. (The first table past the limit is blamed.)
+    if let Some(t) = raw.task.get(limits::TASKS.hi as usize) {
+        count(&limits::TASKS, "[[task]] tables", raw.task.len(), t.span())?;
+    }
+    if let Some(b) = raw.block.get(limits::TASKS.hi as usize) {
+        count(
+            &limits::TASKS,
+            "[[block]] tables",
+            raw.block.len(),
+            b.span(),
+        )?;
+    }
     let names = Names {
         agent: &agent_index,
         resource: &resource_index,
@@ -303,16 +339,11 @@ fn build_task(
     let rejects = raw.reject.as_ref().map_or(&[][..], |r| &r.0[..]);
     for (agent, p) in rejects {
         check_named_agent(&owner, "reject", agent, names, &allowed)?;
-        let v = *p.get_ref();
-        if !(0.0..=1.0).contains(&v) {
-            return at(
-                p.span(),
-                format!(
-                    "{owner}: reject probability for {:?} is {v}, it must be between 0 and 1",
-                    agent.get_ref()
-                ),
-            );
-        }
+        in_range(
+            &limits::PROBABILITY,
+            format!("{owner}: reject probability for {:?}", agent.get_ref()),
+            p,
+        )?;
     }
 
     let mut options = Vec::with_capacity(allowed.len());
@@ -412,29 +443,31 @@ fn build_durations(
     }
 }
 
-/// A number that must be finite and at least (or above) zero.
-fn check_number(context: &str, what: &str, value: &S<f64>, zero_allowed: bool) -> Result<f64> {
+/// A duration, a mode's mean or a mode's std: seconds in [`limits::DURATION_S`].
+fn check_seconds(context: &str, what: &str, value: &S<f64>) -> Result<f64> {
+    in_range(&limits::DURATION_S, format!("{context}: {what}"), value)
+}
+
+/// A mode's weight: above 0 and at most 1 (the weights then sum to 1).
+fn check_weight(context: &str, value: &S<f64>) -> Result<f64> {
     let v = *value.get_ref();
-    if !v.is_finite() {
-        return at(
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        at(
             value.span(),
-            format!("{context}: {what} is {v}, it must be a finite number"),
-        );
+            format!(
+                "{context}: weight {} is out of range (0, 1]",
+                limits::number(v)
+            ),
+        )
     }
-    if v < 0.0 || (!zero_allowed && v == 0.0) {
-        let bound = if zero_allowed { ">= 0" } else { "> 0" };
-        return at(
-            value.span(),
-            format!("{context}: {what} is {v}, it must be {bound}"),
-        );
-    }
-    Ok(v)
 }
 
 fn build_duration(context: &str, raw: &S<RawDuration>) -> Result<Duration> {
     match raw.get_ref() {
         RawDuration::Fixed(v) => {
-            let v = check_number(context, "duration", &S::new(raw.span(), *v), true)?;
+            let v = check_seconds(context, "duration", &S::new(raw.span(), *v))?;
             Ok(Duration::fixed(v))
         }
         RawDuration::Modes(modes) => {
@@ -449,9 +482,9 @@ fn build_duration(context: &str, raw: &S<RawDuration>) -> Result<Duration> {
                 let m = mode.get_ref();
                 let ctx = format!("{context} mode {}", k + 1);
                 out.push(Mode {
-                    mean: check_number(&ctx, "mean", &m.mean, true)?,
-                    std: check_number(&ctx, "std", &m.std, true)?,
-                    weight: check_number(&ctx, "weight", &m.weight, false)?,
+                    mean: check_seconds(&ctx, "mean", &m.mean)?,
+                    std: check_seconds(&ctx, "std", &m.std)?,
+                    weight: check_weight(&ctx, &m.weight)?,
                 });
             }
             let sum: f64 = out.iter().map(|m| m.weight).sum();
@@ -489,7 +522,7 @@ fn build_block(raw: &RawBlock) -> Result<Block> {
             );
         }
     };
-    let size: [f64; 3] = fixed_numbers(&owner, "size", &raw.size, "x, y, z", true)?;
+    let size: [f64; 3] = fixed_numbers(&owner, "size", &raw.size, XYZ, &[limits::BLOCK_SIZE_M; 3])?;
     if !is_color(raw.color.get_ref()) {
         return at(
             raw.color.span(),
@@ -499,8 +532,8 @@ fn build_block(raw: &RawBlock) -> Result<Block> {
             ),
         );
     }
-    let start: [f64; 4] = fixed_numbers(&owner, "start", &raw.start, "x, y, z, yaw", false)?;
-    let goal: [f64; 4] = fixed_numbers(&owner, "goal", &raw.goal, "x, y, z, yaw", false)?;
+    let start: [f64; 4] = fixed_numbers(&owner, "start", &raw.start, XYZ_YAW, &PLACE)?;
+    let goal: [f64; 4] = fixed_numbers(&owner, "goal", &raw.goal, XYZ_YAW, &PLACE)?;
     Ok(Block {
         id: raw.id.get_ref().clone(),
         shape,
@@ -516,40 +549,38 @@ fn is_color(s: &str) -> bool {
     b.len() == 7 && b[0] == b'#' && b[1..].iter().all(u8::is_ascii_hexdigit)
 }
 
-/// An array of exactly N finite numbers, each > 0 when `positive`.
+const XYZ: &[&str] = &["x", "y", "z"];
+const XYZ_YAW: &[&str] = &["x", "y", "z", "yaw"];
+/// The ranges of a block's `start` and `goal`: a position in the table frame and a yaw.
+const PLACE: [Range; 4] = [
+    limits::BLOCK_POSITION_M,
+    limits::BLOCK_POSITION_M,
+    limits::BLOCK_POSITION_M,
+    limits::ANGLE_RAD,
+];
+
+/// An array of exactly N numbers, the k-th named `names[k]` and within `ranges[k]`.
 fn fixed_numbers<const N: usize>(
     owner: &str,
     what: &str,
     raw: &S<Vec<S<f64>>>,
-    meaning: &str,
-    positive: bool,
+    names: &[&str],
+    ranges: &[Range; N],
 ) -> Result<[f64; N]> {
     let list = raw.get_ref();
     if list.len() != N {
         return at(
             raw.span(),
             format!(
-                "{owner}: {what} must have {N} numbers ({meaning}), found {}",
+                "{owner}: {what} must have {N} numbers ({}), found {}",
+                names.join(", "),
                 list.len()
             ),
         );
     }
     let mut out = [0.0; N];
-    for (slot, v) in out.iter_mut().zip(list) {
-        let x = *v.get_ref();
-        if !x.is_finite() {
-            return at(
-                v.span(),
-                format!("{owner}: {what} has {x}, every value must be a finite number"),
-            );
-        }
-        if positive && x <= 0.0 {
-            return at(
-                v.span(),
-                format!("{owner}: {what} has {x}, every value must be > 0"),
-            );
-        }
-        *slot = x;
+    for (k, (slot, v)) in out.iter_mut().zip(list).enumerate() {
+        *slot = in_range(&ranges[k], format!("{owner}: {what} {}", names[k]), v)?;
     }
     Ok(out)
 }
