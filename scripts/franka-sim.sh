@@ -57,8 +57,12 @@ start() {
         args+=(--gripper-object-width "${FRANKA_SIM_OBJECT_WIDTH:-0.032}")
     fi
     # Its own session, so that a Ctrl-C in this terminal or the end of the caller's process
-    # group leaves it alone: only `stop` or `kill` ends it.
-    FR3_MJCF="$model" PYTHONUNBUFFERED=1 setsid "$venv/bin/python" "$root/scripts/franka-sim-server.py" \
+    # group leaves it alone: only `stop` or `kill` ends it. A higher priority where allowed
+    # (root), since the robot it stands for keeps its 1 kHz on time: a late simulator step is
+    # seen as a jump in the commands and the motion is aborted.
+    local nice=()
+    [[ "$(id -u)" == 0 ]] && nice=(nice -n -10)
+    FR3_MJCF="$model" PYTHONUNBUFFERED=1 setsid "${nice[@]}" "$venv/bin/python" "$root/scripts/franka-sim-server.py" \
         "${args[@]}" >"$log" 2>&1 </dev/null &
     echo $! >"$pidfile"
     if ! "$venv/bin/franka-sim-check" --host "$host" --timeout 30 >/dev/null 2>&1 || ! running; then

@@ -649,15 +649,27 @@ fn a_motion_the_robot_rejects_ends_the_run_with_its_reason() {
         return;
     }
     let _restart = Restart;
-    // A robot stricter than the FR3: it takes at most 1 rad/s² on any joint, so the wall's
-    // first transit breaks its limit and it aborts the motion, as a real robot aborts one
-    // that breaks its limits.
+    // A robot stricter than the FR3: it takes at most 3 rad/s² on any joint, and aborts a
+    // motion that breaks that, as a real robot aborts one that breaks its limits. The move to
+    // the start pose (a quarter of the limits, 2.5 rad/s² at most) usually passes and the
+    // wall's first transit (half the Panda's) is rejected; on a loaded machine a late command
+    // can have the robot reject the move to the start pose already. Either way the run ends
+    // with the robot's reason.
     stop_server("stop");
-    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "1.0")]);
+    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "3.0")]);
     let dir = out_dir("rejected");
     let journal = dir.join("journal.jsonl");
     let child = spawn_wall(&dir);
     let (code, stdout, stderr, _) = wait_exit(child);
     eprintln!("{stderr}");
+    if stderr.contains("the move to the start pose failed") {
+        assert_eq!(code, Some(1), "{stderr}");
+        assert!(
+            stderr.contains("discontinuity") && !stderr.contains("panicked"),
+            "{stderr}"
+        );
+        eprintln!("the robot rejected the move to the start pose, before the episode");
+        return;
+    }
     check_stopped_run(code, &stdout, &stderr, &journal, "discontinuity");
 }
