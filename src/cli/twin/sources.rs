@@ -10,12 +10,21 @@ use crate::twin::TwinConfig;
 
 use crate::cli::CliError;
 
+/// The cell config `--cell` names, or the built-in `assets/cell.toml`.
+pub(super) fn cell_config(cell: Option<&Path>) -> Result<TrackingConfig, CliError> {
+    match cell {
+        Some(path) => TrackingConfig::load(path),
+        None => TrackingConfig::builtin(),
+    }
+    .map_err(|e| CliError::bad_input(e.to_string()))
+}
+
 /// The hand source a `--human` argument names.
 pub(super) fn hand_source(
     spec: &str,
-    cell: &Path,
+    cell: Option<&Path>,
 ) -> Result<(Box<dyn HandSource>, bool), CliError> {
-    let config = TrackingConfig::load(cell).map_err(|e| CliError::bad_input(e.to_string()))?;
+    let config = cell_config(cell)?;
     let source_error = |e: crate::human::SourceError| CliError::bad_input(e.to_string());
     if let Some(path) = spec.strip_prefix("recorded:") {
         let source = RecordedSource::load(Path::new(path), config).map_err(source_error)?;
@@ -50,12 +59,13 @@ pub(super) fn external_arm(spec: &str, config: &TwinConfig) -> Result<Option<Ext
             let at = option
                 .strip_prefix("fail-at=")
                 .and_then(|t| t.parse::<f64>().ok())
-                .filter(|t| t.is_finite() && *t >= 0.0)
                 .ok_or_else(|| {
                     CliError::bad_input(format!(
                         "--arm {spec}: expected ideal or ideal:fail-at=SECONDS"
                     ))
                 })?;
+            let at =
+                crate::cli::error::in_range(&crate::limits::FAIL_AT_S, "--arm ideal:fail-at", at)?;
             arm = arm.fail_at(
                 at,
                 Fault::CommunicationLost(format!("the stand-in arm's link was cut at {at} s")),
