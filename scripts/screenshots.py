@@ -59,8 +59,10 @@ def main() -> None:
     from rerun.experimental import ViewerClient
 
     out = pathlib.Path(args.out).resolve()
-    raw = out.with_suffix(".raw.png")
-    log = open(out.with_suffix(".viewer.log"), "w")
+    # The viewer's own picture and log go beside the recording, not among the results.
+    recording = pathlib.Path(args.recording).resolve()
+    raw = recording.with_suffix(".raw.png")
+    log = open(recording.with_suffix(".viewer.log"), "w")
     env = dict(os.environ, RERUN_ANALYTICS="0")
     proc = subprocess.Popen(
         [

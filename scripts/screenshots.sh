@@ -67,10 +67,10 @@ cp docs/viewer-end.png docs/viewer.png
 
 if [ "${SKIP_CONSOLE:-0}" != 1 ]; then
     # The console's end-to-end test drives Chromium through a real episode and keeps its
-    # last picture (target/console-e2e/console.png).
+    # last picture (console-e2e/console.png in the target folder).
     bash scripts/install-chromium.sh >/dev/null
-    cargo test --release --quiet --test console >/dev/null
-    python3 - target/console-e2e/console.png docs/console.png <<'PY'
+    TANDEM_REQUIRE_BROWSER=1 cargo test --release --quiet --test console >/dev/null
+    python3 - "${CARGO_TARGET_DIR:-target}/console-e2e/console.png" docs/console.png <<'PY'
 import sys
 from PIL import Image
 img = Image.open(sys.argv[1]).convert("RGB")

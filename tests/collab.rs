@@ -27,10 +27,7 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
     let set = tandem::task::load(Path::new("tasks/wall.toml")).expect("wall.toml loads");
     // TANDEM_COLLAB_SEEDS=3,17 runs only those seeds (to look at one).
     let seeds: Vec<u64> = match std::env::var("TANDEM_COLLAB_SEEDS") {
-        Ok(list) => list
-            .split(',')
-            .filter_map(|s| s.trim().parse().ok())
-            .collect(),
+        Ok(list) => seed_list(&list).unwrap_or_else(|e| panic!("TANDEM_COLLAB_SEEDS: {e}")),
         Err(_) => (0..100).collect(),
     };
     let reports: Vec<(u64, f64, TwinReport)> = std::thread::scope(|scope| {
@@ -118,4 +115,39 @@ fn a_hundred_randomised_collaborative_walls_finish_on_goal_and_keep_the_hand_cle
             replay.updates, replay.commands
         );
     }
+}
+
+/// `3,17` as seeds. Every entry must be a seed and there must be one at least: a mistyped list
+/// must not run no episode and pass.
+fn seed_list(list: &str) -> Result<Vec<u64>, String> {
+    let seeds = list
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<u64>()
+                .map_err(|_| format!("{:?} is not a seed (give seeds like 3,17)", s.trim()))
+        })
+        .collect::<Result<Vec<u64>, String>>()?;
+    if seeds.is_empty() {
+        return Err("no seed given".into());
+    }
+    Ok(seeds)
+}
+
+#[test]
+fn a_mistyped_seed_list_is_an_error_not_zero_episodes() {
+    assert_eq!(seed_list("3,17"), Ok(vec![3, 17]));
+    assert_eq!(seed_list(" 5 "), Ok(vec![5]));
+    assert!(
+        seed_list("3;17")
+            .unwrap_err()
+            .contains("\"3;17\" is not a seed")
+    );
+    assert!(
+        seed_list("3,,17")
+            .unwrap_err()
+            .contains("\"\" is not a seed")
+    );
+    assert!(seed_list("").is_err());
+    assert!(seed_list("seven").is_err());
 }

@@ -216,7 +216,8 @@ fn a_good_truth_file_runs_and_unknown_keys_are_ignored() {
 
 #[test]
 fn bad_truth_files_name_the_field_and_exit_2() {
-    let cases: Vec<(Box<dyn FnOnce(&mut serde_json::Value)>, &str)> = vec![
+    type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
         (
             Box::new(|v| v["version"] = 2.into()),
             "version: is 2, must be 1",

@@ -44,8 +44,14 @@ impl From<TwinError> for CliError {
 }
 
 pub(super) fn viz_error(e: viz::VizError) -> CliError {
+    // A mesh folder the user named ($TANDEM_PANDA_MESHES) is input like any other: 2.
+    let code = if matches!(e, viz::VizError::Meshes { .. }) {
+        2
+    } else {
+        1
+    };
     CliError {
-        code: 1,
+        code,
         message: e.to_string(),
     }
 }

@@ -138,13 +138,20 @@ mod tests {
             },
         ];
         let chart = render(&lanes, &bars, 24);
-        let lines: Vec<&str> = chart.lines().collect();
-        assert!(lines[0].starts_with("robot │░"), "{chart}");
-        assert!(lines[0].contains('█') && lines[0].contains('▒'));
-        assert!(lines[1].contains("t00"));
-        assert!(lines[2].starts_with("human │░"));
-        assert!(lines[3].contains("t01"));
-        // Robot executes [4, 7) and the human [7, 10): the execution glyphs do not share columns.
+        // 24 columns for 12 ticks: two columns a tick. The robot prepares [0, 4), executes
+        // [4, 7) and completes [7, 9); the human executes [7, 10) after it, then completes.
+        // The axis is labelled every 5 ticks (about five labels), at columns 0, 10 and 20.
+        let expected = [
+            "robot │░░░░░░░░██████▒▒▒▒",
+            "      │t00",
+            "human │░░░░░░░░░░░░░░██████▒▒▒▒",
+            "      │t01",
+            "      └┴─────────┴─────────┴────",
+            "       0         5         10",
+            "       ░ preparation  █ execution  ▒ completion",
+        ];
+        assert_eq!(chart.lines().collect::<Vec<_>>(), expected, "\n{chart}");
+        // Execution glyphs never share a column between the two lanes (the area is shared).
         let exec_cols = |l: &str| -> Vec<usize> {
             l.chars()
                 .enumerate()
@@ -152,8 +159,22 @@ mod tests {
                 .map(|(i, _)| i)
                 .collect()
         };
+        let lines: Vec<&str> = chart.lines().collect();
         let (r, h) = (exec_cols(lines[0]), exec_cols(lines[2]));
         assert!(r.iter().all(|c| !h.contains(c)), "{chart}");
-        assert!(chart.contains("12") || chart.contains("10"));
+    }
+
+    #[test]
+    fn a_zero_length_phase_draws_nothing_and_a_short_one_at_least_a_column() {
+        let lanes = vec!["a".to_string()];
+        // 100 ticks on 10 columns: the 1-tick execution still shows, the empty completion not.
+        let bars = vec![Bar {
+            lane: 0,
+            bounds: [0, 99, 100, 100],
+            label: "x".into(),
+        }];
+        let chart = render(&lanes, &bars, 10);
+        let row = chart.lines().next().expect("a row");
+        assert_eq!(row, "a │░░░░░░░░░░█", "\n{chart}");
     }
 }

@@ -312,7 +312,7 @@ mod tests {
         let resume = p.protective_distance(p.resume_speed);
         let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
         let mut m = Monitor::new(p.clone());
-        let mut at =
+        let at =
             |m: &mut Monitor, t: f64, d: f64| m.update(t, 0.001, &seen(&hand, &zone, Some(d), 0.0));
         assert_eq!(at(&mut m, 0.0, 1.0).evade, None);
         assert!(matches!(

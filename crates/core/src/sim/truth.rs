@@ -163,7 +163,7 @@ impl Ctx<'_> {
                     ));
                 }
             };
-            if rejects_it && !human.is_some_and(|h| task.option_for(h).is_some()) {
+            if rejects_it && human.is_none_or(|h| task.option_for(h).is_none()) {
                 return Err(self.err(
                     format!("{tf}.human_rejects"),
                     "is true, but the task does not allow an agent named human",

@@ -448,6 +448,9 @@ impl Bars {
         }
     }
 
+    // One bar's lane, span, colour and label: each a different thing, so no struct would read
+    // better than the arguments.
+    #[allow(clippy::too_many_arguments)]
     fn push(
         &mut self,
         chart: &Chart,
