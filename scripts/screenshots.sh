@@ -73,7 +73,13 @@ if [ "${SKIP_CONSOLE:-0}" != 1 ]; then
     python3 - "${CARGO_TARGET_DIR:-target}/console-e2e/console.png" docs/console.png <<'PY'
 import sys
 from PIL import Image
+from PIL import ImageChops
 img = Image.open(sys.argv[1]).convert("RGB")
+# The page is shorter than the browser window: cut the empty page colour below it.
+bg = Image.new("RGB", img.size, img.getpixel((img.width - 1, img.height - 1)))
+box = ImageChops.difference(img, bg).getbbox()
+if box:
+    img = img.crop((0, 0, img.width, min(img.height, box[3] + 16)))
 if img.width > 1600:
     img = img.resize((1600, round(img.height * 1600 / img.width)), Image.LANCZOS)
 img.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(sys.argv[2], optimize=True)
