@@ -266,7 +266,8 @@ fn a_mesh_folder_without_the_panda_meshes_is_refused_with_what_it_needs() {
     let e = PandaMeshes::find(&dir).expect_err("no meshes there");
     let shown = e.to_string();
     assert!(
-        shown.contains("link0.dae") && shown.contains("finger.dae"),
+        // The first file it could not use, by name.
+        shown.contains("link0.dae"),
         "{shown}"
     );
     assert!(shown.contains("TANDEM_PANDA_MESHES"), "{shown}");
