@@ -546,7 +546,11 @@ fn wait_for_execution(child: &mut Child, journal: &Path) {
             return;
         }
         if let Ok(Some(status)) = child.try_wait() {
-            panic!("tandem ended ({status}) before the robot moved");
+            let mut stderr = String::new();
+            if let Some(mut s) = child.stderr.take() {
+                let _ = s.read_to_string(&mut stderr);
+            }
+            panic!("tandem ended ({status}) before the robot moved: {stderr}");
         }
         assert!(
             started.elapsed() < HANG,

@@ -729,8 +729,8 @@ impl Session<'_> {
             generator.shut_down();
         }
         loop {
-            let state = match control.read_once() {
-                Ok((state, _period)) => state,
+            let (state, period) = match control.read_once() {
+                Ok(read) => read,
                 Err(e) => return fail(None, fault_of(e)),
             };
             publish(shared, &state);
@@ -751,7 +751,7 @@ impl Session<'_> {
                     Err(TryRecvError::Empty) => break,
                 }
             }
-            let (q, event) = generator.step();
+            let (q, event) = generator.step_by(cycles(period.into()));
             if let Some(event) = event {
                 report(shared, event);
             }
@@ -874,13 +874,13 @@ impl Generator {
         self.scale_target = scale.clamp(0.0, 1.0);
     }
 
-    /// One cycle of the scale's ramp: its rate moves towards the rate that still arrives on
-    /// the target without overshoot, by at most [`SCALE_ACCELERATION`] · cycle, and stays
+    /// `dt` seconds of the scale's ramp: its rate moves towards the rate that still arrives on
+    /// the target without overshoot, by at most [`SCALE_ACCELERATION`] · dt, and stays
     /// within ±[`SCALE_RATE`].
-    fn advance_scale(&mut self) {
+    fn advance_scale(&mut self, dt: f64) {
         let gap = self.scale_target - self.scale;
-        let step = SCALE_ACCELERATION * CYCLE;
-        if gap.abs() <= step * CYCLE && self.scale_rate.abs() <= step {
+        let step = SCALE_ACCELERATION * dt;
+        if gap.abs() <= step * dt && self.scale_rate.abs() <= step {
             self.scale = self.scale_target;
             self.scale_rate = 0.0;
             return;
@@ -890,7 +890,7 @@ impl Generator {
             .min(SCALE_RATE)
             * gap.signum();
         self.scale_rate += (wanted - self.scale_rate).clamp(-step, step);
-        self.scale = (self.scale + self.scale_rate * CYCLE).clamp(0.0, 1.0);
+        self.scale = (self.scale + self.scale_rate * dt).clamp(0.0, 1.0);
     }
 
     fn follow(&mut self, id: u64, trajectory: JointTrajectory) {
@@ -992,10 +992,20 @@ impl Generator {
     }
 
     /// The next command, one cycle on.
+    #[cfg(test)]
     fn step(&mut self) -> ([f64; DOF], Option<Event>) {
+        self.step_by(CYCLE)
+    }
+
+    /// The next command, `dt` seconds of the robot's time on (a whole number of cycles). A
+    /// state the robot sent but the client never read (a late cycle on a loaded machine)
+    /// makes `dt` two cycles or more: the robot differentiates the commands over the time
+    /// that passed, so the trajectory must advance by that time too, or its velocity dips and
+    /// the robot sees a discontinuity.
+    fn step_by(&mut self, dt: f64) -> ([f64; DOF], Option<Event>) {
         let mut event = None;
         let mut next = None;
-        self.advance_scale();
+        self.advance_scale(dt);
         let scale = self.scale;
         let q = match &mut self.mode {
             Mode::Hold => self.q,
@@ -1005,7 +1015,7 @@ impl Generator {
                 t: clock,
                 blend,
             } => {
-                *clock += scale * CYCLE;
+                *clock += scale * dt;
                 let t = *clock;
                 let end = trajectory.duration().max(blend.duration);
                 if t >= end - CYCLE / 2.0 {
@@ -1029,7 +1039,7 @@ impl Generator {
                 }
             }
             Mode::Brake { id, otg, pending } => {
-                let q = otg.step(CYCLE);
+                let q = otg.step(dt);
                 let at_rest = otg
                     .axes()
                     .iter()
@@ -1043,8 +1053,8 @@ impl Generator {
             }
         };
         for j in 0..DOF {
-            let dq = (q[j] - self.q[j]) / CYCLE;
-            self.ddq[j] = (dq - self.dq[j]) / CYCLE;
+            let dq = (q[j] - self.q[j]) / dt;
+            self.ddq[j] = (dq - self.dq[j]) / dt;
             self.dq[j] = dq;
         }
         self.q = q;
@@ -1054,6 +1064,17 @@ impl Generator {
         (q, event)
     }
 }
+
+/// The robot's time since the last state read, in seconds: a whole number of cycles, at least
+/// one (the first read of a motion reports zero) and at most [`MAX_LATE_CYCLES`] (the robot
+/// stops a motion long before that many states go unanswered).
+fn cycles(period: Duration) -> f64 {
+    let n = (period.as_secs_f64() / CYCLE).round();
+    n.clamp(1.0, MAX_LATE_CYCLES) * CYCLE
+}
+
+/// The most cycles one step of the generator covers.
+const MAX_LATE_CYCLES: f64 = 20.0;
 
 /// The trajectory's position at `t`.
 fn sample(trajectory: &JointTrajectory, t: f64) -> [f64; DOF] {
@@ -1582,6 +1603,30 @@ mod tests {
         assert_eq!(events, vec![Event::Done { id: 2 }]);
         within_limits(&commands);
         assert!((g.q[0] - Q_READY[0]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_late_cycle_advances_the_motion_by_the_time_that_passed() {
+        // The robot differentiates the commands over the cycles that passed: after a state
+        // the client missed, the command it gets must be two cycles further on, so that the
+        // velocity it sees is the trajectory's, not half of it.
+        let trajectory = move_joint(Q_READY, 0, 0.5, 1.0);
+        let mut g = Generator::new(Q_READY, &panda());
+        g.follow(1, trajectory.clone());
+        for _ in 0..499 {
+            g.step();
+        }
+        let before = g.dq[0];
+        let (q, _) = g.step_by(cycles(Duration::from_millis(2)));
+        let after = g.dq[0];
+        assert!(before > 0.9, "mid-motion at {before} rad/s");
+        assert!(
+            (after - before).abs() < 0.01,
+            "velocity {before} rad/s before the late cycle, {after} after"
+        );
+        assert!((q[0] - sample(&trajectory, 0.501)[0]).abs() < 1e-9);
+        // A read that reports no time (a motion's first) is still one cycle.
+        assert_eq!(cycles(Duration::ZERO), CYCLE);
     }
 
     #[test]
