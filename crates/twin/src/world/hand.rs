@@ -1,9 +1,12 @@
 //! The worker's hand in the physics: a kinematic body, palm and fingers as primitives, moved
-//! by a [`HandSource`](tandem_agents::human::HandSource) each tick. It pushes the robot's links and is
-//! not pushed back. It passes through blocks: a person's hand is compliant and careful with
-//! bricks, while a kinematic body (infinite mass) that grazes one launches it. In a
-//! collaborative seed the hand brushing the wall threw a brick 183 m. A block the worker
-//! holds moves with the palm through a weld (`Cell::worker_grab`).
+//! by a [`HandSource`](tandem_agents::human::HandSource) each tick. It touches nothing: the
+//! twin measures its distance to the robot (exactly, shape to shape) and judges safety on that,
+//! and a hand that reaches a robot at rest is counted as walking into it, not simulated as a
+//! kinematic body (infinite mass) shoving a servoed arm off its path, which no hand does (the
+//! real arm would stop on the contact). It passes through blocks for the same reason: a
+//! person's hand is compliant and careful with bricks, while a kinematic body that grazes one
+//! launches it (in a collaborative seed the hand brushing the wall threw a brick 183 m). A
+//! block the worker holds moves with the palm through a weld (`Cell::worker_grab`).
 //!
 //! The palm frame: origin at the palm's centre, x towards the fingertips, z out of the back of
 //! the hand. The fingers are straight, as a reaching hand's are.
@@ -11,7 +14,7 @@
 use rapier3d::prelude::*;
 
 use super::convert;
-use super::robot::{HAND_GROUP, ROBOT_GROUP, RobotBody};
+use super::robot::{HAND_GROUP, RobotBody};
 
 /// Palm half-extents (m): 9 cm long, 8.5 cm wide, 3 cm thick, an adult's.
 const PALM_HALF: [f32; 3] = [0.045, 0.0425, 0.015];
@@ -61,7 +64,7 @@ impl HandBody {
         let body = physics.bodies.insert(
             RigidBodyBuilder::kinematic_position_based().pose(convert::pose_to_physics(pose)),
         );
-        let groups = InteractionGroups::new(HAND_GROUP, ROBOT_GROUP, InteractionTestMode::And);
+        let groups = InteractionGroups::new(HAND_GROUP, Group::NONE, InteractionTestMode::And);
         let PhysicsWorld {
             bodies, colliders, ..
         } = physics;
