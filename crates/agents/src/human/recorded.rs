@@ -235,10 +235,8 @@ mod tests {
             src.sample(0.25).is_known(),
             "the last pose holds for 100 ms"
         );
-        assert!(matches!(
-            src.sample(0.31),
-            HandState::Unknown(Unknown::Stale { .. })
-        ));
+        // Past the last pose's allowed age the recording is over: the worker has left.
+        assert_eq!(src.sample(0.31), HandState::Gone);
     }
 
     #[test]
