@@ -1,5 +1,6 @@
 //! Tasks: the model of a collaborative job, its TOML file format and the paper's case generator.
 
+pub mod edit;
 pub mod file;
 pub mod generate;
 pub mod model;
