@@ -7,6 +7,7 @@ use clap::Parser;
 
 mod args;
 mod bench;
+mod calibrate;
 mod error;
 mod replay;
 mod schedule;
@@ -16,8 +17,8 @@ mod twin;
 mod twin_study;
 
 pub use args::{
-    AreaArg, BenchCommand, BoundArg, Cli, Command, ReplayArgs, ResponseArg, RunArgs, SimulateArgs,
-    SolverArgs, StudyArgs, StudyCommand,
+    AreaArg, BenchCommand, BoundArg, CalibrateArgs, Cli, Command, ReplayArgs, ResponseArg, RunArgs,
+    SimulateArgs, SolverArgs, StudyArgs, StudyCommand,
 };
 pub use error::{CliError, EXIT_BAD_INPUT};
 
@@ -55,6 +56,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
         Command::Study(args) => study::command(args),
         Command::Run(args) => twin::run(&args),
         Command::Replay(args) => replay::replay(&args),
+        Command::Calibrate(args) => calibrate::command(&args),
         Command::Bench {
             what:
                 BenchCommand::Twin {

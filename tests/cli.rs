@@ -218,6 +218,15 @@ fn bad_arguments_exit_2_with_a_reason() {
             vec!["run", "--no-rrd", "--console", "localhost"],
             "--console localhost",
         ),
+        (
+            vec!["calibrate", "tasks/wall.toml", "--seeds", "0"],
+            "--seeds",
+        ),
+        (
+            vec!["calibrate", "tasks/wall.toml", "--max-time", "-1"],
+            "--max-time",
+        ),
+        (vec!["calibrate", "tasks/nope.toml"], "nope.toml"),
     ] {
         let out = tandem(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");

@@ -64,11 +64,33 @@ pub enum Command {
     /// Replay an episode's journal through a fresh executive and check that it gives the same
     /// commands; exits 1 at the first that differs.
     Replay(ReplayArgs),
+    /// Measure the robot's phase durations in the physics: run FILE robot-only over --seeds
+    /// seeds, print what the file says against what the robot took, and with --write put the
+    /// measured durations into FILE (or --out), keeping everything else as it is.
+    Calibrate(CalibrateArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// `tandem calibrate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CalibrateArgs {
+    pub file: PathBuf,
+    /// Robot-only episodes, seeds 0..N-1 (the blocks' start jitter and the IK restarts differ).
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Write the measured robot durations into FILE.
+    #[arg(long, conflicts_with = "out")]
+    pub write: bool,
+    /// Write FILE with the measured robot durations here instead.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Simulated seconds after which an episode gives up.
+    #[arg(long, default_value_t = 600.0, allow_negative_numbers = true)]
+    pub max_time: f64,
 }
 
 /// `tandem simulate`.
@@ -129,7 +151,7 @@ pub struct RunArgs {
     /// `console` (the simulated worker's hand, played from the console's buttons: you accept
     /// or reject each offer and say when each task is done; needs --console), `recorded:PATH` (CSV or JSON lines of tracker poses) or `live[:ADDR]` (JSON lines over
     /// UDP; ADDR defaults to assets/cell.toml's). A recorded or live hand does no tasks, so it
-    /// goes with --robot-only; the robot evades it.
+    /// goes with --robot-only; the robot keeps clear of it.
     #[arg(long, value_name = "SOURCE")]
     pub human: Option<String>,
     /// Give up after this much simulated time (s).
@@ -153,10 +175,11 @@ pub struct RunArgs {
     /// (per minute, at random times); the robot must evade each reach.
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub reaches_per_minute: f64,
-    /// How the robot keeps clear of the hand: evade (full speed, an evasion when the hand is
-    /// within the protective distance) or scale (speed scaled with the separation, a
-    /// protective stop at the protective distance of a robot at rest).
-    #[arg(long, value_enum, default_value = "evade")]
+    /// How the robot keeps clear of the hand: scale (the default: speed scaled with the
+    /// separation, a protective stop at the protective distance of a robot at rest) or evade
+    /// (the paper's rule: full speed, an evasion when the hand is within the protective
+    /// distance).
+    #[arg(long, value_enum, default_value = "scale")]
     pub safety: SafetyArg,
     /// Also write the hand's poses as the tracker would have given them (CSV at 60 Hz,
     /// through the inverse of assets/cell.toml's calibration), for `--human recorded:PATH`.
@@ -317,7 +340,7 @@ pub struct StudyArgs {
     #[arg(long, default_value_t = 300.0)]
     pub max_time: f64,
     /// With --twin: how the robot keeps clear of the hand (see `tandem run --help`).
-    #[arg(long, value_enum, default_value = "evade")]
+    #[arg(long, value_enum, default_value = "scale")]
     pub safety: SafetyArg,
 }
 

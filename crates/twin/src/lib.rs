@@ -8,6 +8,7 @@
 
 pub mod arm;
 pub mod bench;
+pub mod calibrate;
 pub mod episode;
 pub mod live_worker;
 pub mod observer;

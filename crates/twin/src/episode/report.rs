@@ -64,6 +64,9 @@ pub struct TwinReport {
     /// for how long in all (s).
     pub walk_ins: u32,
     pub walk_in_s: f64,
+    /// Seconds the monitor held the robot while something pushed it (measured faster than at
+    /// rest) with the hand within the clearance: the worker's brick against the gripper.
+    pub pushed_while_held_s: f64,
     /// Objective fluency over the makespan (robot and human idle time, concurrent activity,
     /// functional delay), when the job finished.
     pub fluency: Option<tandem_core::fluency::Fluency>,
@@ -87,6 +90,19 @@ pub struct TwinReport {
     /// With an external arm: the largest gap between the twin's joints and the measured ones
     /// (rad).
     pub monitor_lag_rad: Option<f64>,
+    /// Every finished task's phases as the executive observed them: who did it and how long
+    /// its preparation, execution and completion took (s). `tandem calibrate` reads the
+    /// robot's.
+    pub phases: Vec<TaskPhases>,
+}
+
+/// How long one finished task's phases took.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TaskPhases {
+    pub task: String,
+    pub agent: String,
+    /// Preparation, execution, completion (s).
+    pub seconds: [f64; 3],
 }
 
 impl TwinReport {
@@ -100,12 +116,19 @@ impl TwinReport {
             .iter()
             .filter(|t| t.is_done())
             .count();
-        for task in executive.job().tasks() {
+        for (i, task) in executive.job().tasks().iter().enumerate() {
             if let Status::Done { agent } = task.status {
                 *self
                     .tasks_by_agent
                     .entry(set.agents[agent].clone())
                     .or_default() += 1;
+                if let ([Some(p), Some(e), Some(c)], Some(end)) = (task.phase_start, task.end) {
+                    self.phases.push(TaskPhases {
+                        task: set.tasks[i].id.clone(),
+                        agent: set.agents[agent].clone(),
+                        seconds: [e - p, c - e, end - c],
+                    });
+                }
             }
         }
         self.replans = executive.policy().stats().solve_ms.len();
