@@ -47,6 +47,16 @@ impl<'a> People<'a> {
             .is_none_or(|l| !l.palm.is_some_and(|p| approach.contains(p)))
     }
 
+    /// Whether a worker is bringing a brick to the assembly area (holding it) or using the
+    /// area. A real worker's intent is not seen, so for them this is their hand over the plate.
+    pub fn claim_area(&self, approach: &Zone) -> bool {
+        !self.leave_area(approach)
+            || self
+                .worker
+                .as_ref()
+                .is_some_and(|w| w.progress().is_some_and(|p| p.holding && !p.released))
+    }
+
     /// The worker's side of the executive's events this tick: presses of the buttons, the
     /// simulated worker's answers, and the worker's phases as the cell shows them. Returns
     /// whether the executive should be asked at once (a completion now awaits "done").

@@ -91,6 +91,8 @@ struct Episode<'a, A: CellArm> {
     wall: Instant,
     /// The hand was within the clearance of the robot at rest last tick.
     walked_in: bool,
+    /// Since when the monitor has held the robot (speed scale zero, no evasion).
+    held_since: Option<f64>,
 }
 
 /// Runs one episode on the arm that `make_arm` puts into the cell.
@@ -258,6 +260,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
             steps: 0,
             wall,
             walked_in: false,
+            held_since: None,
         })
     }
 
@@ -300,6 +303,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
                     .bb
                     .current()
                     .is_none_or(|d| predecessors_placed(&self.set, self.executive.job(), d.task)),
+            area_claimed: self.people.claim_area(&self.approach),
         };
         let tcp = self
             .cell
@@ -506,9 +510,23 @@ impl<'a, A: CellArm> Episode<'a, A> {
             (None, _) => {}
         }
         // Within the clearance, a moving robot is a failure of the monitor; a robot at rest
-        // was walked into, which is the hand's doing, and is counted apart.
+        // was walked into, which is the hand's doing, and is counted apart. A robot the
+        // monitor holds (its speed scale at zero since the last tick, so the arm's target
+        // stands still and nothing of the evade branch runs) is at rest as a protective stop
+        // means it: what moves it then is a push from outside (the brick the worker holds),
+        // and that is counted too (`pushed_while_held_s`).
+        let stopped = verdict.scale <= 0.0 && !self.bb.human_near;
+        let held = stopped && self.held_since.is_some_and(|t| t < now);
+        self.held_since = match stopped {
+            true => self.held_since.or(Some(now)),
+            false => None,
+        };
         if let Some(d) = hand.separation {
-            let at_rest = robot_speed <= self.monitor.params.rest_speed;
+            let still = robot_speed <= self.monitor.params.rest_speed;
+            let at_rest = still || held;
+            if held && !still && d < safety::CLEARANCE {
+                r.pushed_while_held_s += dt;
+            }
             if !at_rest && r.min_separation_moving_m.is_none_or(|m| d < m) {
                 r.min_separation_moving_m = Some(d);
             }

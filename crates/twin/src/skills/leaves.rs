@@ -61,7 +61,28 @@ impl<A: Arm> RobotSkills<A> {
         let Some(block) = block.and_then(|id| self.block_index(&id).ok()) else {
             return LeafStatus::Success;
         };
+        // While the worker brings a brick to the assembly area or uses it, carry the brick to
+        // the waiting pose, out of the worker's paths, and hold it there; once the area is
+        // free, go over the goal. A motion under way is finished first (switching mid-motion
+        // would jerk the arm).
+        let under_way = self
+            .script
+            .as_ref()
+            .is_some_and(|(a, _)| *a == Action::Transport);
+        if !under_way {
+            let wait = self.config.wait;
+            let keep_out = self.scene.area_claimed || !self.scene.area_free;
+            if keep_out && self.at(&wait, 0.01) {
+                return LeafStatus::Running;
+            }
+            self.to_wait = keep_out;
+        }
+        let to_wait = self.to_wait;
+        let wait = self.config.wait;
         let status = self.run(Action::Transport, |s| {
+            if to_wait {
+                return Ok(VecDeque::from([Step::Joint(wait)]));
+            }
             let targets = s.place_targets(block);
             let rise = targets
                 .first()
@@ -72,6 +93,10 @@ impl<A: Arm> RobotSkills<A> {
             Ok(VecDeque::from(s.transit(q_now, q)))
         });
         if status == LeafStatus::Success {
+            if to_wait {
+                self.to_wait = false;
+                return LeafStatus::Running;
+            }
             self.progress = Some((task, Stage::Above));
         }
         status

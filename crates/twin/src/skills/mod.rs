@@ -40,6 +40,9 @@ pub struct Scene {
     pub blocks: Vec<(Pose, bool)>,
     /// Whether the robot may enter the assembly area now.
     pub area_free: bool,
+    /// Whether the worker is bringing a brick to the assembly area or placing one: the robot
+    /// then keeps its brick at the waiting pose rather than carry it over the plate.
+    pub area_claimed: bool,
 }
 
 /// Tunables of the skills.
@@ -61,12 +64,19 @@ pub struct SkillConfig {
     /// TCP at about (0.25, 0.39, 0.48) m, some 0.7 m from the shared storage and the wall. The
     /// worker comes from -y, so this is away from the hand.
     pub safe: [f64; DOF],
+    /// Where the robot waits with its brick while the assembly area is the worker's: the
+    /// evasion's pose, out of the worker's paths. Waiting over the plate instead put the arm
+    /// within the protective distance of the worker's hand placing beside it, and held it there.
+    pub wait: [f64; DOF],
     /// A block within these of its goal is placed (5 mm and 5°, the bar every episode is held to).
     pub goal_distance: f64,
     pub goal_angle: f64,
     /// How long a placed block may take to come to rest before it is judged.
     pub settle_time: f64,
 }
+
+/// Raised and turned to the robot's own side (+y): TCP at about (0.25, 0.39, 0.48) m.
+const SAFE_POSE: [f64; DOF] = [1.0, -0.3, 0.0, -2.0, 0.0, 1.7, std::f64::consts::FRAC_PI_4];
 
 impl Default for SkillConfig {
     fn default() -> Self {
@@ -77,7 +87,8 @@ impl Default for SkillConfig {
             grasp_force: 10.0,
             grasp_tolerance: 0.012,
             home: panda::Q_READY,
-            safe: [1.0, -0.3, 0.0, -2.0, 0.0, 1.7, std::f64::consts::FRAC_PI_4],
+            safe: SAFE_POSE,
+            wait: SAFE_POSE,
             goal_distance: 0.005,
             goal_angle: 5f64.to_radians(),
             settle_time: 1.0,
@@ -135,6 +146,8 @@ pub struct RobotSkills<A: Arm> {
     slow_limits: MotionLimits,
     /// An evasion ran and the script it cut into has not finished since.
     resume_slow: bool,
+    /// The transport's script under way goes to [`SkillConfig::wait`], not over the goal.
+    to_wait: bool,
     /// The limits of evasions (see [`EVADE_SPEED`]).
     evade_limits: MotionLimits,
     dt: f64,
@@ -172,6 +185,7 @@ impl<A: Arm> RobotSkills<A> {
             limits,
             slow_limits,
             resume_slow: false,
+            to_wait: false,
             evade_limits: MotionLimits::panda(EVADE_SPEED).expect("a scale within (0, 1]"),
             dt,
             rng: ChaCha8Rng::seed_from_u64(seed),
