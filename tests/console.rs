@@ -868,9 +868,18 @@ fn a_worker_plays_the_twin_from_the_console_in_chromium() {
         state(b) == "running"
     });
 
-    // 1. Reject the first offer; it goes to the robot on the page.
+    // 1. Reject the first offer; it goes to the robot on the page. The plan may give the
+    // worker a task of their own first: confirm it done when it is, so that offers follow.
     let mut reject = None;
-    browser.wait_for("an offer", Duration::from_secs(30), |b| {
+    let mut done_first = 0usize;
+    browser.wait_for("an offer", Duration::from_secs(60), |b| {
+        if let Some(done) = b.find("button[data-action=done][data-ready=true]")
+            && b.click(&done)
+        {
+            done_first += 1;
+            // The press must land before the button is looked for again.
+            std::thread::sleep(Duration::from_millis(300));
+        }
         reject = b.find("button[data-action=reject]");
         reject.is_some()
     });
@@ -896,7 +905,7 @@ fn a_worker_plays_the_twin_from_the_console_in_chromium() {
     browser.screenshot(&out.join("rejected.png"));
 
     // 2. Accept every further offer (the first by keyboard) and confirm every task done.
-    let (mut accepted, mut confirmed, mut by_keyboard) = (0usize, 0usize, 0usize);
+    let (mut accepted, mut confirmed, mut by_keyboard) = (0usize, done_first, 0usize);
     let started = Instant::now();
     while state(&browser) != "done" {
         assert!(

@@ -10,6 +10,17 @@ fn wall_robot() -> TaskSet {
     tandem::task::load(Path::new("tasks/wall-robot.toml")).expect("wall-robot.toml loads")
 }
 
+/// The paper's safety rule: full speed, and an evasion for a close hand.
+fn evade_mode() -> TwinConfig {
+    TwinConfig {
+        safety: tandem::twin::safety::SafetyParams {
+            mode: tandem::twin::safety::SafetyMode::Evade,
+            ..Default::default()
+        },
+        ..TwinConfig::default()
+    }
+}
+
 fn episode(set: &TaskSet, seed: u64) -> TwinReport {
     run_robot_only(
         set,
@@ -135,9 +146,10 @@ fn the_robot_evades_a_recorded_hand_in_the_shared_area_from_the_first_tick() {
 
     let mut set = wall_robot();
     set.tasks.retain(|t| t.id == "t00" || t.id == "t01");
+    // The evade branch for a hand in the shared area is the paper's rule (`--safety evade`).
     let report = tandem::twin::run_robot_only_with(
         &set,
-        &TwinConfig::default(),
+        &evade_mode(),
         Some(&mut source as &mut dyn HandSource),
     )
     .expect("episode runs");
@@ -256,7 +268,7 @@ fn the_robot_evades_in_the_tick_live_poses_stop_or_turn_nan_and_resumes_after() 
     let mut ticks = Ticks::default();
     let report = tandem::twin::run_episode_with(
         &set,
-        &TwinConfig::default(),
+        &evade_mode(),
         tandem::twin::Human::Hand(&mut tracker as &mut dyn HandSource),
         &mut ticks,
     )
@@ -331,4 +343,57 @@ fn the_shipped_worker_recording_replays_as_a_known_hand() {
         .filter(|&i| !source.sample(i as f64 * 0.001).is_known())
         .count();
     assert_eq!(unknown, 0, "{unknown} of {ticks} ticks unknown");
+}
+
+/// Calibration measures the robot's phases in the physics and writes them back; with them the
+/// plan of a robot-only job matches what the physics then takes, on a seed it was not
+/// calibrated on (guesses of 6, 5 and 3 s planned it at nearly twice the time).
+#[test]
+fn calibrated_durations_make_the_robot_only_plan_match_the_physics() {
+    use tandem::twin::calibrate::calibrate;
+    // The robot's durations as a task file guesses them before calibration.
+    let guess = |d: f64| tandem::task::Duration::fixed(d);
+    let mut set = wall_robot();
+    set.tasks
+        .retain(|t| ["t00", "t01", "t02"].contains(&t.id.as_str()));
+    for t in &mut set.tasks {
+        t.options[0].duration = [guess(6.0), guess(5.0), guess(3.0)];
+    }
+    let text = std::fs::read_to_string("tasks/wall-robot.toml").expect("the file");
+    let calibration = calibrate(&set, 0..3, &TwinConfig::default()).expect("episodes run");
+    assert!(calibration.failed.is_empty(), "{:?}", calibration.failed);
+    for t in &calibration.tasks {
+        assert_eq!(t.samples.len(), 3, "{}: one sample a seed", t.task);
+        let total: f64 = t.samples[0].iter().sum();
+        assert!(total > 1.0 && total < 30.0, "{}: {:?}", t.task, t.samples);
+    }
+    let (_, edited) = tandem::task::edit::set_durations(
+        &text,
+        "tasks/wall-robot.toml",
+        "robot",
+        &calibration.robot_durations(),
+    )
+    .expect("the durations go back into the file");
+    let mut calibrated = edited;
+    calibrated
+        .tasks
+        .retain(|t| ["t00", "t01", "t02"].contains(&t.id.as_str()));
+    let before = episode(&set, 7);
+    let after = episode(&calibrated, 7);
+    assert_built(&after, 7);
+    let ratio = |r: &TwinReport| r.plan_ratio.expect("a ratio");
+    eprintln!(
+        "robot-only, three bricks, seed 7: plan {:?} s -> {:?} s, makespan {:?} s (ratio {:.2} -> {:.2})",
+        before.planned_makespan_s,
+        after.planned_makespan_s,
+        after.makespan_s,
+        ratio(&before),
+        ratio(&after)
+    );
+    assert!(
+        (0.85..=1.15).contains(&ratio(&after)),
+        "the calibrated plan is off: {:.2}",
+        ratio(&after)
+    );
+    assert!(ratio(&before) < 0.8, "the guesses were pessimistic");
 }

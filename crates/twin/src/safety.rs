@@ -33,14 +33,15 @@
 //! evade branch, for a hand the cell cannot see, and for a hand in the shared storage while the
 //! robot's task takes its brick from there.
 //!
-//! Two modes: [`SafetyMode::Evade`] (the default) keeps the robot at full speed and has it evade
-//! whenever the hand is within the protective distance of its current speed, in the shared
-//! storage or unknown, holding until the hand is clear of the protective distance at working
-//! speed; [`SafetyMode::Scale`] is the speed scaling above, with a protective stop instead of an
-//! evasion for a close hand. With the scale, the robot stops wherever the hand reaches it, and
-//! the simulated worker passes a robot at rest, so its hand can walk into it: those walk-ins are
-//! counted apart (the report's `walk_ins`), and the plan does not yet keep the robot out of the
-//! worker's paths, which is why the scale is not the default yet.
+//! Two modes: [`SafetyMode::Scale`] (the default) is the speed scaling above, with a protective
+//! stop instead of an evasion for a close hand; [`SafetyMode::Evade`] (the paper's rule) keeps
+//! the robot at full speed and has it evade whenever the hand is within the protective distance
+//! of its current speed, in the shared storage or unknown, holding until the hand is clear of
+//! the protective distance at working speed. Evading is no guarantee against a hand that
+//! follows the robot (`tests/approach.rs`: a third of the scripted hands that drive at the
+//! robot meet it moving); the scale is. With the scale the robot stops wherever the hand
+//! reaches it, and the simulated worker passes a robot at rest, so its hand can walk into it:
+//! those walk-ins are counted apart (the report's `walk_ins`).
 
 use tandem_agents::human::HandState;
 
@@ -88,7 +89,7 @@ pub struct SafetyParams {
 impl Default for SafetyParams {
     fn default() -> Self {
         SafetyParams {
-            mode: SafetyMode::Evade,
+            mode: SafetyMode::Scale,
             hand_speed: 1.6,
             reaction_time: 0.101,
             braking: 4.0,
@@ -307,7 +308,10 @@ mod tests {
 
     #[test]
     fn an_evasion_holds_until_the_hand_is_clear_for_working_speed() {
-        let p = SafetyParams::default();
+        let p = SafetyParams {
+            mode: SafetyMode::Evade,
+            ..SafetyParams::default()
+        };
         let zone = shared();
         let resume = p.protective_distance(p.resume_speed);
         let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
