@@ -177,6 +177,8 @@ fn the_robot_evades_a_recorded_hand_in_the_shared_area_from_the_first_tick() {
         "min separation {sep:.3} m, evasions {:?}, makespan {:?}",
         report.evasions, report.makespan_s
     );
+    // The hand stays in the storage, away from the robot's path: evading keeps it clear.
+    assert!(sep >= 0.10, "the hand came within {sep:.3} m");
 }
 
 /// A 90 s recording at 90 Hz (a Vive tracker's rate) of the palm at `at(t)`, upright. It must
