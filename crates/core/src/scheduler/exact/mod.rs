@@ -504,12 +504,14 @@ impl<'a> Search<'a> {
         self.nodes += 1;
         // The node limit is checked first and on every node, the clock every 16 nodes: a
         // search stopped by the clock at node N stops at the same place with a limit of N.
+        // The clock does not cut the opening dive, which is one path down the tree and gives
+        // the first schedule: a tiny time limit on a busy machine would otherwise return none.
         if !self.timed_out {
             let at = self.nodes;
             if at >= self.node_limit {
                 self.timed_out = true;
                 self.stopped = Some(Ended::NodeLimit { at });
-            } else if at & 15 == 0 && Instant::now() >= self.deadline {
+            } else if !self.first_only && at & 15 == 0 && Instant::now() >= self.deadline {
                 self.timed_out = true;
                 self.stopped = Some(Ended::WallCap { at });
             }
