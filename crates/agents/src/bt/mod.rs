@@ -115,12 +115,7 @@ impl RobotTree {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
         {
-            let origin = path.display().to_string();
-            let text = std::fs::read_to_string(path).map_err(|e| TreeError {
-                origin: origin.clone(),
-                position: None,
-                message: format!("cannot read: {e}"),
-            })?;
+            let (text, origin) = read_tree(path)?;
             return Self::from_xml(&text, &origin);
         }
         Self::load_ron(path)
@@ -136,12 +131,7 @@ impl RobotTree {
 
     /// Read and validate a RON tree file.
     pub fn load_ron(path: &Path) -> Result<Self, TreeError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| TreeError {
-            origin: origin.clone(),
-            position: None,
-            message: format!("cannot read: {e}"),
-        })?;
+        let (text, origin) = read_tree(path)?;
         Self::from_str(&text, &origin)
     }
 
@@ -452,6 +442,17 @@ fn node_positions(text: &str) -> Vec<(&str, Position)> {
         }
     }
     found
+}
+
+/// A tree file's text and the name its errors give it (the path).
+fn read_tree(path: &Path) -> Result<(String, String), TreeError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| TreeError {
+        origin: origin.clone(),
+        position: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    Ok((text, origin))
 }
 
 #[cfg(test)]

@@ -517,21 +517,6 @@ fn conditional_view(problem: &mut Problem, job: &JobState, planning: &TaskSet) {
     }
 }
 
-fn phi(z: f64) -> f64 {
-    let x = z.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.327_591_1 * x);
-    let poly = t
-        * (0.254_829_592
-            + t * (-0.284_496_736
-                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-x * x).exp();
-    if z >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    }
-}
-
 /// E[D | D >= at_least] for a phase drawn as the simulation draws it (rounded, at least 1).
 fn conditional_mean(d: &crate::task::Duration, at_least: f64) -> f64 {
     if d.is_fixed() {
@@ -543,7 +528,7 @@ fn conditional_mean(d: &crate::task::Duration, at_least: f64) -> f64 {
             .map(|m| {
                 m.weight
                     * if m.std > 0.0 {
-                        phi((x - m.mean) / m.std)
+                        crate::task::model::normal_cdf((x - m.mean) / m.std)
                     } else if x >= m.mean {
                         1.0
                     } else {
