@@ -3,8 +3,8 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tandem::scheduler::{Frozen, Observed, Schedule};
-use tandem::task::{Duration, Task, TaskOption, TaskSet};
+use tandem_core::scheduler::{Frozen, Observed, Schedule};
+use tandem_core::task::{Duration, Task, TaskOption, TaskSet};
 
 /// Knobs for [`small_set`].
 #[derive(Clone, Copy, Debug)]

@@ -3,12 +3,12 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use tandem::scheduler::cp::CpSolver;
-use tandem::scheduler::{
+use tandem_core::scheduler::cp::CpSolver;
+use tandem_core::scheduler::{
     Estimate, Frozen, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Solution, SolveSettings,
     Solver, Status, validate,
 };
-use tandem::task::{Duration as Dur, Task, TaskOption, TaskSet};
+use tandem_core::task::{Duration as Dur, Task, TaskOption, TaskSet};
 
 const ROBOT: usize = 0;
 const HUMAN: usize = 1;
@@ -291,7 +291,7 @@ fn small_random_instances_are_solved_to_optimality() {
 
 #[test]
 fn the_time_limit_stops_the_search_and_says_so() {
-    use tandem::scheduler::Ended;
+    use tandem_core::scheduler::Ended;
     let ts = random_set(30, 11);
     let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
     // No time at all: the model is not even built, nothing is claimed, and the solve says the
@@ -307,7 +307,7 @@ fn the_time_limit_stops_the_search_and_says_so() {
     assert!(none.bound <= optimal_objective(&ts));
     // With an incumbent and no time, the incumbent comes back unproven (or proven by the
     // root bound alone), never lost.
-    let warm = tandem::scheduler::repair::serial(&problem, None).expect("a serial schedule");
+    let warm = tandem_core::scheduler::repair::serial(&problem, None).expect("a serial schedule");
     let objective = validate(&problem, &warm).expect("valid").objective;
     let kept = CpSolver.solve(
         &problem,
@@ -330,7 +330,7 @@ fn the_time_limit_stops_the_search_and_says_so() {
 /// objective bounds the CP model's lower bound from above).
 fn optimal_objective(ts: &TaskSet) -> i64 {
     let problem = Problem::new(ts, &params(1.0)).expect("valid problem");
-    let sol = tandem::scheduler::exact::ExactSearch::default().solve(
+    let sol = tandem_core::scheduler::exact::ExactSearch::default().solve(
         &problem,
         &SolveSettings {
             time_limit: Duration::from_secs(60),
@@ -355,7 +355,7 @@ fn an_incumbent_at_the_root_bound_is_optimal_without_a_search() {
         ..set(vec![])
     };
     let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
-    let warm = tandem::scheduler::repair::serial(&problem, None).expect("a serial schedule");
+    let warm = tandem_core::scheduler::repair::serial(&problem, None).expect("a serial schedule");
     let sol = CpSolver.solve(
         &problem,
         &SolveSettings {
@@ -427,7 +427,7 @@ fn brute_force(problem: &Problem) -> Option<i64> {
                 .zip(pick.iter())
                 .map(|(t, &(o, x))| t.times(&t.agents[o], x, problem.now))
                 .collect();
-            if let Ok(ev) = validate(problem, &tandem::scheduler::Schedule { tasks }) {
+            if let Ok(ev) = validate(problem, &tandem_core::scheduler::Schedule { tasks }) {
                 *best = Some(best.map_or(ev.objective, |b: i64| b.min(ev.objective)));
             }
             return;

@@ -5,12 +5,12 @@ use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tandem::executive::baselines::TaskDurations;
-use tandem::executive::{
+use tandem_core::executive::baselines::TaskDurations;
+use tandem_core::executive::{
     Cobos, CobosConfig, Command, Da, Event, ExecError, Executive, JobState, Md, Policy, Ra, Timed,
 };
-use tandem::scheduler::{AutoSolver, Problem, SearchStats, Solution, SolveSettings, Solver};
-use tandem::task::{Phase, TaskSet, parse};
+use tandem_core::scheduler::{AutoSolver, Problem, SearchStats, Solution, SolveSettings, Solver};
+use tandem_core::task::{Phase, TaskSet, parse};
 
 const ROBOT: usize = 0;
 const HUMAN: usize = 1;
@@ -55,7 +55,7 @@ fn at(time: f64, event: Event) -> Timed {
 
 fn cobos() -> Box<Cobos> {
     Box::new(Cobos::new(CobosConfig {
-        params: tandem::scheduler::PlanParams {
+        params: tandem_core::scheduler::PlanParams {
             lambda: 0.0,
             ..Default::default()
         },
@@ -328,14 +328,14 @@ impl Solver for Slow {
     fn solve(&self, _: &Problem, settings: &SolveSettings) -> Solution {
         std::thread::sleep(settings.time_limit + Duration::from_millis(5));
         Solution {
-            status: tandem::scheduler::Status::Unknown,
+            status: tandem_core::scheduler::Status::Unknown,
             schedule: None,
             objective: None,
             bound: 0,
             solve_time: settings.time_limit + Duration::from_millis(5),
             solver: "slow",
             stats: SearchStats::default(),
-            ended: tandem::scheduler::Ended::WallCap { at: 0 },
+            ended: tandem_core::scheduler::Ended::WallCap { at: 0 },
         }
     }
 }
@@ -424,7 +424,7 @@ fn after_a_failed_solve_the_last_valid_plan_is_kept_or_repaired() {
     let problem = Cobos::new(CobosConfig::default())
         .problem(exec.job())
         .expect("the job's problem");
-    tandem::scheduler::validate(&problem, &kept).expect("the repaired plan fits the job now");
+    tandem_core::scheduler::validate(&problem, &kept).expect("the repaired plan fits the job now");
     assert!(kept.tasks[0].execution_start >= 3, "{kept:?}");
     // Repaired in the same allocation.
     for t in 0..3 {
@@ -703,13 +703,13 @@ fn journalled_run(set: &TaskSet, path: &std::path::Path) -> Vec<Command> {
 
 /// [`journalled_run`] under the policy `config`.
 fn journalled_run_with(set: &TaskSet, path: &std::path::Path, config: CobosConfig) -> Vec<Command> {
-    use tandem::executive::journal::{FORMAT, Header, JournalWriter, PolicySpec};
+    use tandem_core::executive::journal::{FORMAT, Header, JournalWriter, PolicySpec};
     let header = Header {
         format: FORMAT.into(),
         world: "scripted".into(),
         seed: 0,
         policy: PolicySpec::of(&config).expect("a mean estimate"),
-        task_set: tandem::task::to_toml(set),
+        task_set: tandem_core::task::to_toml(set),
     };
     let mut writer = JournalWriter::create(path, header, set).expect("journal opens");
     let mut exec = Executive::new(set.clone(), Box::new(Cobos::new(config)));
@@ -766,8 +766,11 @@ fn journalled_run_with(set: &TaskSet, path: &std::path::Path, config: CobosConfi
 
 #[test]
 fn a_journal_replays_to_the_same_commands_and_a_changed_one_is_caught_at_its_line() {
-    use tandem::executive::journal::{self, CommandRecord, JournalError};
-    let set = tandem::task::load(std::path::Path::new("tasks/wall.toml")).expect("wall loads");
+    use tandem_core::executive::journal::{self, CommandRecord, JournalError};
+    let set = tandem_core::task::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks/wall.toml"),
+    )
+    .expect("wall loads");
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal");
     let path = dir.join("wall.jsonl");
     let given = journalled_run(&set, &path);
@@ -858,8 +861,8 @@ fn with_machine_loaded<T>(f: impl FnOnce() -> T) -> T {
 }
 
 /// How the journal's solves ended: (wall-capped, node-limited, complete).
-fn solve_ends(log: &tandem::executive::journal::Journal) -> (usize, usize, usize) {
-    use tandem::executive::journal::EndedRecord;
+fn solve_ends(log: &tandem_core::executive::journal::Journal) -> (usize, usize, usize) {
+    use tandem_core::executive::journal::EndedRecord;
     let all: Vec<EndedRecord> = log
         .updates
         .iter()
@@ -877,10 +880,10 @@ fn solve_ends(log: &tandem::executive::journal::Journal) -> (usize, usize, usize
 /// same commands, each solve stopping at the node it stopped at, on a loaded machine.
 #[test]
 fn a_replay_stops_each_solve_where_the_clock_stopped_it_even_on_a_loaded_machine() {
-    use tandem::executive::journal;
+    use tandem_core::executive::journal;
     // The solver benchmark's random 40-task jobs: their first plans take a few milliseconds
     // (median 2.5 ms, p90 36 ms in docs/scheduler.md), so a 1 ms budget cuts most of them.
-    let groups = tandem::bench::default_groups(&[40], 6, 0);
+    let groups = tandem_core::bench::default_groups(&[40], 6, 0);
     let sets = &groups.last().expect("the random group").sets;
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal-wall");
     let config = CobosConfig {
@@ -907,8 +910,8 @@ fn a_replay_stops_each_solve_where_the_clock_stopped_it_even_on_a_loaded_machine
 /// 1 ms replays the same, since every solve ended on its node limit or ran to its end.
 #[test]
 fn a_replay_under_a_1_ms_budget_matches_its_journal() {
-    use tandem::executive::journal;
-    let set = tandem::task::generate::case(6, 0).expect("case 6");
+    use tandem_core::executive::journal;
+    let set = tandem_core::task::generate::case(6, 0).expect("case 6");
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("journal-1ms");
     let path = dir.join("case6.jsonl");
     // The twin's policy: 10 000 nodes a solve, the clock only a safety cap.

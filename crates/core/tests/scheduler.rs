@@ -5,10 +5,12 @@ mod support;
 use std::time::Duration;
 
 use proptest::prelude::*;
-use tandem::scheduler::brute::brute_force;
-use tandem::scheduler::exact::ExactSearch;
-use tandem::scheduler::{Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate};
-use tandem::task::generate;
+use tandem_core::scheduler::brute::brute_force;
+use tandem_core::scheduler::exact::ExactSearch;
+use tandem_core::scheduler::{
+    Estimate, PlanParams, Problem, SolveSettings, Solver, Status, validate,
+};
+use tandem_core::task::generate;
 
 fn params(lambda: f64) -> PlanParams {
     PlanParams {
@@ -117,7 +119,7 @@ fn every_schedule_of_paper_sized_instances_is_valid() {
 
 #[test]
 fn exact_search_and_cp_model_agree() {
-    use tandem::scheduler::cp::CpSolver;
+    use tandem_core::scheduler::cp::CpSolver;
     let mut compared = 0;
     for seed in 0..12u64 {
         let n = 6 + (seed as usize % 5);

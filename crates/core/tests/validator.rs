@@ -4,11 +4,11 @@ mod support;
 
 use std::collections::BTreeMap;
 
-use tandem::scheduler::exact::ExactSearch;
-use tandem::scheduler::{
+use tandem_core::scheduler::exact::ExactSearch;
+use tandem_core::scheduler::{
     Frozen, Observed, PlanParams, Problem, Schedule, SolveSettings, Solver, validate,
 };
-use tandem::task::generate;
+use tandem_core::task::generate;
 
 fn solved(problem: &Problem) -> Schedule {
     let sol = ExactSearch::default().solve(problem, &SolveSettings::default());

@@ -3,10 +3,10 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tandem::scheduler::TaskTimes;
-use tandem::sim::draws::{self, Response};
-use tandem::sim::{self, AreaRule, Scenario, Seeds, WorldConfig, methods};
-use tandem::task::{Duration, Mode, Phase, generate};
+use tandem_core::scheduler::TaskTimes;
+use tandem_core::sim::draws::{self, Response};
+use tandem_core::sim::{self, AreaRule, Scenario, Seeds, WorldConfig, methods};
+use tandem_core::task::{Duration, Mode, Phase, generate};
 
 fn mixture() -> Duration {
     Duration {
@@ -219,7 +219,7 @@ fn response_times_delay_the_human() {
     let episode = sim::run(&scenario, policy, &world).expect("completes");
     check_physics(&scenario, &episode.actual);
     // An offer is answered after the drawn delay.
-    use tandem::executive::{Command, Entry, Event};
+    use tandem_core::executive::{Command, Entry, Event};
     let log = episode.executive.log();
     let mut checked = 0;
     for (i, l) in log.iter().enumerate() {
@@ -264,7 +264,7 @@ preparation = 1
 execution = 5
 completion = 1
 "#;
-    let set = tandem::task::parse(text, "two.toml").expect("parses");
+    let set = tandem_core::task::parse(text, "two.toml").expect("parses");
     for (area, human_exec, robot_exec, makespan) in [
         (AreaRule::Reservation, 5, 8, 14.0),
         (AreaRule::FirstReady, 6, 1, 10.0),
