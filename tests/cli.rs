@@ -189,6 +189,14 @@ fn bad_arguments_exit_2_with_a_reason() {
             vec!["schedule", "tasks/case6.toml", "--solver", "magic"],
             "unknown solver",
         ),
+        (
+            vec!["schedule", "tasks/case6.toml", "--robustness", "0"],
+            "--robustness 0",
+        ),
+        (
+            vec!["schedule", "tasks/case6.toml", "--robustness", "5000000"],
+            "--robustness",
+        ),
         (vec!["schedule", "tasks/nope.toml"], "nope.toml"),
         (vec!["generate", "--case", "9"], "9"),
         (
@@ -803,4 +811,31 @@ fn the_edges_of_the_flag_ranges_are_accepted() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn robustness_reports_the_plans_makespan_spread_as_json() {
+    let out = tandem(&[
+        "schedule",
+        "tasks/case1.toml",
+        "--json",
+        "--robustness",
+        "300",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let r = &v["robustness"];
+    assert_eq!(r["episodes"], 300);
+    let plan = r["plan_makespan_s"].as_f64().expect("plan");
+    let ticks = v["makespan"].as_f64().expect("makespan");
+    assert_eq!(plan, ticks * v["tick"].as_f64().expect("tick"));
+    let [p10, p50, p90] =
+        ["makespan_p10_s", "makespan_p50_s", "makespan_p90_s"].map(|k| r[k].as_f64().expect(k));
+    assert!(p10 <= p50 && p50 < p90, "{r}");
+    // Case 1 has long-tailed durations: the plan on their means is beaten by few executions.
+    assert!(p90 > plan, "{r}");
 }

@@ -49,6 +49,10 @@ pub enum Command {
         /// Solver: auto, exact or cp.
         #[arg(long, default_value = "auto")]
         solver: String,
+        /// Also execute the plan as it stands (no re-planning) in N episodes of the file's
+        /// model, and print the p10, p50 and p90 of the makespans it gives.
+        #[arg(long, value_name = "N")]
+        robustness: Option<u64>,
         #[arg(long)]
         json: bool,
     },

@@ -7,7 +7,7 @@ use crate::scheduler::{self, PlanParams};
 use crate::{gantt, limits, task};
 
 use super::CliError;
-use super::error::in_range;
+use super::error::{count_in_range, in_range};
 
 /// Loads every file, prints a summary line for each good one and every error, and fails if
 /// any file is bad.
@@ -56,26 +56,34 @@ pub fn generate(case: u8, seed: u64, output: Option<PathBuf>) -> Result<(), CliE
     Ok(())
 }
 
-/// Solves one file and prints the chart and summary, or the spec's JSON.
-pub fn schedule(
-    file: &Path,
-    lambda: f64,
-    time_limit: f64,
-    tick: f64,
-    solver: &str,
-    json: bool,
-) -> Result<(), CliError> {
+/// What `tandem schedule` was asked, apart from the file and the output form.
+pub struct Settings {
+    pub lambda: f64,
+    pub time_limit: f64,
+    pub tick: f64,
+    pub solver: String,
+    /// Episodes that execute the plan as it stands, if asked.
+    pub robustness: Option<u64>,
+}
+
+/// Solves one file and prints the chart and summary, or the spec's JSON; with
+/// `robustness`, also the makespans the plan gives when executed under the file's model.
+pub fn schedule(file: &Path, args: &Settings, json: bool) -> Result<(), CliError> {
     let set = task::load(file)?;
-    let solver = solver_arg(solver)?;
+    let solver = solver_arg(&args.solver)?;
     let params = PlanParams {
-        lambda: check_lambda(lambda)?,
-        tick: in_range(&limits::TICK_S, "--tick", tick)?,
+        lambda: check_lambda(args.lambda)?,
+        tick: in_range(&limits::TICK_S, "--tick", args.tick)?,
         ..PlanParams::default()
     };
+    let episodes = args
+        .robustness
+        .map(|n| count_in_range(&limits::ROBUSTNESS_EPISODES, "--robustness", n))
+        .transpose()?;
     let problem = scheduler::Problem::new(&set, &params)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", file.display())))?;
     let settings = scheduler::SolveSettings {
-        time_limit: time_limit_arg(time_limit)?,
+        time_limit: time_limit_arg(args.time_limit)?,
         incumbent: None,
         ..Default::default()
     };
@@ -91,13 +99,72 @@ pub fn schedule(
             ),
         });
     }
+    let robustness = match (episodes, &solution.schedule) {
+        (Some(n), Some(plan)) => Some(robustness(file, &set, plan, problem.tick, n)?),
+        _ => None,
+    };
     if json {
-        println!("{}", solution.to_json(&problem));
+        let mut out = solution.to_json(&problem);
+        if let Some(r) = &robustness {
+            out["robustness"] = r.to_json();
+        }
+        println!("{out}");
     } else {
         print_chart(&problem, &solution);
         print_summary(&set, &problem, &solution);
+        if let Some(r) = &robustness {
+            println!("{}", r.line());
+        }
     }
     status(file, &solution)
+}
+
+/// The makespans a plan gives when executed as it stands, summarised.
+struct Robustness {
+    episodes: u64,
+    plan_s: f64,
+    deciles: [f64; 3],
+}
+
+impl Robustness {
+    fn line(&self) -> String {
+        let [p10, p50, p90] = self.deciles;
+        format!(
+            "robustness: the plan ({:.1} s) executed as it stands in {} episodes of the file's model: makespan p10 {p10:.1} s, p50 {p50:.1} s, p90 {p90:.1} s",
+            self.plan_s, self.episodes
+        )
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        // Milliseconds are far below what a task file's durations can say.
+        let [p10, p50, p90] = self.deciles.map(|v| (v * 1e3).round() / 1e3);
+        serde_json::json!({
+            "episodes": self.episodes,
+            "plan_makespan_s": self.plan_s,
+            "makespan_p10_s": p10,
+            "makespan_p50_s": p50,
+            "makespan_p90_s": p90,
+        })
+    }
+}
+
+fn robustness(
+    file: &Path,
+    set: &task::TaskSet,
+    plan: &scheduler::Schedule,
+    tick: f64,
+    episodes: u64,
+) -> Result<Robustness, CliError> {
+    let makespans =
+        crate::sim::robustness::makespans(set, plan, tick, episodes).map_err(|e| CliError {
+            code: 1,
+            message: format!("{}: executing the plan: {e}", file.display()),
+        })?;
+    Ok(Robustness {
+        episodes,
+        plan_s: plan.makespan() as f64 * tick,
+        deciles: crate::sim::robustness::deciles(&makespans),
+    })
 }
 
 /// The Gantt chart of the solution's schedule, if it has one.

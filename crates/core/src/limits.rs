@@ -181,6 +181,8 @@ pub const SEEDS_PER_AXIS: Range = Range::new(1.0, 10_000.0, "seeds");
 pub const THREADS: Range = Range::new(1.0, 1024.0, "threads");
 /// `--shard K/N`: the number of parts N.
 pub const SHARDS: Range = Range::new(1.0, 100_000.0, "parts");
+/// `tandem schedule --robustness`: episodes that execute one plan.
+pub const ROBUSTNESS_EPISODES: Range = Range::new(1.0, 1_000_000.0, "episodes");
 /// `tandem bench twin --runs`.
 pub const BENCH_RUNS: Range = Range::new(1.0, 1000.0, "runs");
 /// `tandem bench twin --ik-poses`.

@@ -13,6 +13,7 @@
 pub mod baselines;
 pub mod cobos;
 pub mod event;
+pub mod fixed;
 pub mod job;
 pub mod journal;
 pub mod replay;
@@ -20,6 +21,7 @@ pub mod replay;
 pub use baselines::{Da, Md, Ra};
 pub use cobos::{Cobos, CobosConfig, Dispatch, SolveEnd};
 pub use event::{Command, Describe, Entry, Event, Logged, Timed};
+pub use fixed::FixedPlan;
 pub use job::{JobState, Status, TaskRecord};
 
 use crate::task::TaskSet;

@@ -5,6 +5,7 @@
 pub mod draws;
 pub mod episode;
 pub mod methods;
+pub mod robustness;
 pub mod truth;
 pub mod world;
 
