@@ -53,7 +53,7 @@ cut() { # cut SECONDS NAME: the recording up to SECONDS, as $work/NAME.rrd
     # The first part is [0, SECONDS).
     mv "$(ls "$dir"/*.rrd | sort | head -n 1)" "$work/$2.rrd"
 }
-# Start: 10 s in, the robot evading the worker's first reach into the shared storage.
+# Start: 10 s in, the worker's first reaches, during which the monitor holds the robot.
 cut 10 start
 # Middle: half-way, both agents at work, the plan re-made after the delays.
 cut "$(python3 -c "print(round($makespan / 2, 1))")" middle

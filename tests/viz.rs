@@ -47,6 +47,8 @@ const EXPECTED: &[&str] = &[
     "plots/separation_m",
     "plots/clearance_m",
     "plots/joint_limit_use",
+    "plots/speed_scale",
+    "plots/protective_distance_m",
     "events",
 ];
 

@@ -50,6 +50,7 @@ def layout(still: bool) -> rrb.Blueprint:
             "plots/clearance_m",
             "plots/protective_distance_m",
             "plots/markers/evasion",
+            "plots/markers/hold",
             "plots/markers/stop",
         ],
         axis_x=WHOLE_EPISODE,
@@ -69,11 +70,11 @@ def layout(still: bool) -> rrb.Blueprint:
         plot_legend=rrb.PlotLegend(visible=False),
     )
     limits = rrb.TimeSeriesView(
-        name="Joint-limit use (1 = at a limit)",
-        contents=["plots/joint_limit_use"],
+        name="Speed scale and joint-limit use (0 to 1)",
+        contents=["plots/speed_scale", "plots/joint_limit_use"],
         axis_x=WHOLE_EPISODE,
         axis_y=rrb.ScalarAxis(range=(0.0, 1.05)),
-        plot_legend=rrb.PlotLegend(visible=False),
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightBottom),
     )
     events = rrb.TextLogView(
         name="Events",
@@ -81,7 +82,7 @@ def layout(still: bool) -> rrb.Blueprint:
         columns=rrb.TextLogColumns(
             timeline_columns=[TimelineColumn("sim_time", visible=True), TimelineColumn("step", visible=False)],
             text_log_columns=[
-                TextLogColumn(TextLogColumnKind.LogLevel, visible=True),
+                TextLogColumn(TextLogColumnKind.LogLevel, visible=False),
                 TextLogColumn(TextLogColumnKind.Body, visible=True),
                 TextLogColumn(TextLogColumnKind.EntityPath, visible=False),
             ],

@@ -14,7 +14,8 @@
 //! | `schedule/graph` | tasks and their dependencies, coloured by status |
 //! | `plots/{predicted_makespan_s,solve_ms,joint_limit_use}` | scalars |
 //! | `plots/{separation_m,clearance_m,protective_distance_m}` | the hand against the limits |
-//! | `plots/markers/{evasion,stop,rejection}` | the moments the work was interrupted |
+//! | `plots/speed_scale` | the speed scale speed and separation monitoring commands (0 held, 1 full) |
+//! | `plots/markers/{evasion,hold,stop,rejection}` | the moments the work was interrupted: an evasion or a hold starts, the arm stops, the worker rejects |
 //! | `events` | every event into and command out of the executive, evasions and stops |
 //!
 //! Timelines: `sim_time` (simulated seconds; the blueprint opens on it, playing in real time)
@@ -73,6 +74,8 @@ pub struct Recorder {
     next_frame: f64,
     /// When the evasion under way started, and the hand's distance then.
     evading_since: Option<f64>,
+    /// When speed and separation monitoring began holding the robot (scale 0), if it does.
+    held_since: Option<f64>,
     /// Entity paths logged so far (for tests and the bench's report).
     entities: std::collections::BTreeSet<String>,
 }
@@ -118,6 +121,7 @@ impl Recorder {
             schedule: schedule::ScheduleLog::default(),
             next_frame: 0.0,
             evading_since: None,
+            held_since: None,
             entities: Default::default(),
         })
     }
@@ -210,8 +214,10 @@ impl Telemetry for Recorder {
     }
 
     fn tick(&mut self, view: &TickView<'_>) {
-        // Evasions are marked when they start and end, whatever the frame thinning drops.
+        // Evasions and holds are marked when they start and end, whatever the frame thinning
+        // drops.
         self.mark_evasion(view);
+        self.mark_hold(view);
         if view.time + 1e-9 < self.next_frame {
             return;
         }
@@ -227,9 +233,13 @@ impl Telemetry for Recorder {
             out.log("plots/separation_m", &rerun::Scalars::single(d));
         }
         out.log("plots/clearance_m", &rerun::Scalars::single(CLEARANCE_M));
-        if let Some(d) = protective_distance(view) {
+        if let Some(d) = view.protective_distance {
             out.log("plots/protective_distance_m", &rerun::Scalars::single(d));
         }
+        out.log(
+            "plots/speed_scale",
+            &rerun::Scalars::single(view.speed_scale),
+        );
         out.log(
             "plots/joint_limit_use",
             &rerun::Scalars::single(view.joint_limit_use),
@@ -254,7 +264,7 @@ impl Telemetry for Recorder {
         out.log("plots/markers/stop", &rerun::Scalars::single(0.0));
         out.log(
             "events",
-            &rerun::TextLog::new(format!("stopped: {why}")).with_level(rerun::TextLogLevel::ERROR),
+            &event(rerun::TextLogLevel::ERROR, &format!("stopped: {why}")),
         );
     }
 
@@ -283,31 +293,59 @@ impl Recorder {
                 Some(d) => format!("robot evades: the hand is {d:.2} m away"),
                 None => "robot evades: the hand is not tracked".to_string(),
             };
-            out.log(
-                "events",
-                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
-            );
+            out.log("events", &event(rerun::TextLogLevel::WARN, &text));
         } else if let Some(since) = self.evading_since.take() {
-            out.log(
-                "events",
-                &rerun::TextLog::new(format!(
-                    "robot resumes after evading {:.1} s",
-                    view.time - since
-                ))
-                .with_level(rerun::TextLogLevel::INFO),
-            );
+            let text = format!("robot resumes after evading {:.1} s", view.time - since);
+            out.log("events", &event(rerun::TextLogLevel::INFO, &text));
         }
     }
 }
 
-/// The protective separation distance the safety monitor used this tick (m).
-///
-/// HOOK: the twin's `TickView` is getting `protective_distance_m` (and `speed_scale`) from the
-/// speed-and-separation monitor; once it has them, return `view.protective_distance_m` here
-/// (and mark `speed_scale == 0` as a stop). Until then the safety plot shows the hand's
-/// distance against the fixed clearance only.
-fn protective_distance(_view: &TickView<'_>) -> Option<f64> {
-    None
+impl Recorder {
+    /// A hold's start (speed and separation monitoring commands scale 0 while a task runs): a
+    /// marker on the safety plot at the hand's distance then, and a warning in the log; its
+    /// end: a line in the log with how long it held.
+    fn mark_hold(&mut self, view: &TickView<'_>) {
+        let held = view.speed_scale <= 0.0;
+        let started = held && self.held_since.is_none();
+        let ended = !held && self.held_since.is_some();
+        if !started && !ended {
+            return;
+        }
+        self.set_time(view.time, view.step);
+        let mut out = Out {
+            rec: &self.rec,
+            entities: &mut self.entities,
+        };
+        if started {
+            self.held_since = Some(view.time);
+            let at = view.separation.unwrap_or(0.0);
+            out.log("plots/markers/hold", &rerun::Scalars::single(at));
+            let text = match view.separation {
+                Some(d) => format!("robot held: the hand is {d:.2} m away"),
+                None => "robot held: the hand is not tracked".to_string(),
+            };
+            out.log("events", &event(rerun::TextLogLevel::WARN, &text));
+        } else if let Some(since) = self.held_since.take() {
+            let text = format!("robot moves on after a hold of {:.1} s", view.time - since);
+            out.log("events", &event(rerun::TextLogLevel::INFO, &text));
+        }
+    }
+}
+
+/// A line of the events view. Its level says how much it matters, and a warning or an error
+/// is also coloured, so it stands out in a view that shows only the time and the message.
+/// Every line gets a colour (plain information the view's own text grey): the view would carry
+/// the last one over to a line without.
+fn event(level: &str, text: &str) -> rerun::TextLog {
+    let color = match level {
+        rerun::TextLogLevel::ERROR => [255, 90, 90],
+        rerun::TextLogLevel::WARN => [255, 190, 60],
+        _ => [200, 204, 210],
+    };
+    rerun::TextLog::new(text)
+        .with_level(level)
+        .with_color(color)
 }
 
 /// Names, colours and markers of the plotted series, once, so the legends read in words.
@@ -344,6 +382,13 @@ fn log_series_styles(out: &mut Out<'_>) {
     );
     line(
         out,
+        "plots/speed_scale",
+        "speed scale",
+        [80, 200, 120, 255],
+        2.0,
+    );
+    line(
+        out,
         "plots/joint_limit_use",
         "joint-limit use",
         [120, 170, 255, 255],
@@ -366,6 +411,13 @@ fn log_series_styles(out: &mut Out<'_>) {
         "evasion starts",
         [255, 120, 40, 255],
         MarkerShape::Down,
+    );
+    marker(
+        out,
+        "plots/markers/hold",
+        "robot held",
+        [210, 110, 255, 255],
+        MarkerShape::Square,
     );
     marker(
         out,

@@ -347,10 +347,7 @@ impl ScheduleLog {
         }
         for (_, text) in view.new_entries {
             let body = without_time(text);
-            out.log(
-                "events",
-                &rerun::TextLog::new(body).with_level(level_of(body)),
-            );
+            out.log("events", &super::event(level_of(body), body));
         }
     }
 
