@@ -216,8 +216,8 @@ impl Telemetry for Recorder {
     fn tick(&mut self, view: &TickView<'_>) {
         // Evasions and holds are marked when they start and end, whatever the frame thinning
         // drops.
-        self.mark_evasion(view);
-        self.mark_hold(view);
+        self.mark(Interruption::Evasion, view.evading, view);
+        self.mark(Interruption::Hold, view.speed_scale <= 0.0, view);
         if view.time + 1e-9 < self.next_frame {
             return;
         }
@@ -271,64 +271,67 @@ impl Telemetry for Recorder {
     fn finish(&mut self, _time: f64) {}
 }
 
-impl Recorder {
-    /// An evasion's start: a marker on the safety plot at the hand's distance then, and a
-    /// warning in the log; its end: a line in the log with how long it took.
-    fn mark_evasion(&mut self, view: &TickView<'_>) {
-        let started = view.evading && self.evading_since.is_none();
-        let ended = !view.evading && self.evading_since.is_some();
-        if !started && !ended {
-            return;
-        }
-        self.set_time(view.time, view.step);
-        let mut out = Out {
-            rec: &self.rec,
-            entities: &mut self.entities,
-        };
-        if started {
-            self.evading_since = Some(view.time);
-            let at = view.separation.unwrap_or(0.0);
-            out.log("plots/markers/evasion", &rerun::Scalars::single(at));
-            let text = match view.separation {
-                Some(d) => format!("robot evades: the hand is {d:.2} m away"),
-                None => "robot evades: the hand is not tracked".to_string(),
-            };
-            out.log("events", &event(rerun::TextLogLevel::WARN, &text));
-        } else if let Some(since) = self.evading_since.take() {
-            let text = format!("robot resumes after evading {:.1} s", view.time - since);
-            out.log("events", &event(rerun::TextLogLevel::INFO, &text));
+/// The interruptions of the robot's work that the recording marks as they start and end.
+#[derive(Clone, Copy)]
+enum Interruption {
+    /// The evade branch has the robot.
+    Evasion,
+    /// Speed and separation monitoring holds the robot (speed scale 0).
+    Hold,
+}
+
+impl Interruption {
+    /// The marker's entity, the start's words and the end's words.
+    fn words(self) -> (&'static str, &'static str, &'static str) {
+        match self {
+            Interruption::Evasion => (
+                "plots/markers/evasion",
+                "robot evades",
+                "robot resumes after evading",
+            ),
+            Interruption::Hold => (
+                "plots/markers/hold",
+                "robot held",
+                "robot moves on after a hold of",
+            ),
         }
     }
 }
 
 impl Recorder {
-    /// A hold's start (speed and separation monitoring commands scale 0 while a task runs): a
-    /// marker on the safety plot at the hand's distance then, and a warning in the log; its
-    /// end: a line in the log with how long it held.
-    fn mark_hold(&mut self, view: &TickView<'_>) {
-        let held = view.speed_scale <= 0.0;
-        let started = held && self.held_since.is_none();
-        let ended = !held && self.held_since.is_some();
-        if !started && !ended {
+    /// An interruption's start: a marker on the safety plot at the hand's distance then, and a
+    /// warning in the log; its end: a line in the log with how long it lasted.
+    fn mark(&mut self, which: Interruption, on: bool, view: &TickView<'_>) {
+        let since = match which {
+            Interruption::Evasion => self.evading_since,
+            Interruption::Hold => self.held_since,
+        };
+        if on == since.is_some() {
             return;
         }
+        let (marker, starts, ends) = which.words();
         self.set_time(view.time, view.step);
         let mut out = Out {
             rec: &self.rec,
             entities: &mut self.entities,
         };
-        if started {
-            self.held_since = Some(view.time);
+        let since = if on {
             let at = view.separation.unwrap_or(0.0);
-            out.log("plots/markers/hold", &rerun::Scalars::single(at));
+            out.log(marker, &rerun::Scalars::single(at));
             let text = match view.separation {
-                Some(d) => format!("robot held: the hand is {d:.2} m away"),
-                None => "robot held: the hand is not tracked".to_string(),
+                Some(d) => format!("{starts}: the hand is {d:.2} m away"),
+                None => format!("{starts}: the hand is not tracked"),
             };
             out.log("events", &event(rerun::TextLogLevel::WARN, &text));
-        } else if let Some(since) = self.held_since.take() {
-            let text = format!("robot moves on after a hold of {:.1} s", view.time - since);
+            Some(view.time)
+        } else {
+            let text = format!("{ends} {:.1} s", view.time - since.unwrap_or(view.time));
             out.log("events", &event(rerun::TextLogLevel::INFO, &text));
+            None
+        };
+        match which {
+            Interruption::Evasion => self.evading_since = since,
+            Interruption::Hold => self.held_since = since,
         }
     }
 }
