@@ -327,3 +327,43 @@ fn the_panda_is_drawn_from_its_visual_meshes_when_they_are_on_disk() {
         );
     }
 }
+
+/// An arm that faults mid-episode: the recording shows the stop, as a marker on the safety
+/// plot and an error line that says why.
+#[test]
+fn a_faulted_arm_is_marked_in_the_recording() {
+    use tandem::robot::driver::Fault;
+    use tandem::robot::ideal_arm::IdealArm;
+    use tandem::twin::{ArmChoice, run_episode_on};
+
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("viz-fault");
+    std::fs::create_dir_all(&dir).expect("a scratch folder");
+    let path = dir.join("fault.rrd");
+    let set = tandem::task::load(Path::new("tasks/wall-robot.toml")).expect("loads");
+    let mut arm = IdealArm::new(TwinConfig::default().skills.home)
+        .fail_at(3.0, Fault::CommunicationLost("cable pulled".into()));
+    let mut recorder = Recorder::new(&Sink::File(path.clone()), "fault").expect("opens");
+    let report = run_episode_on(
+        &set,
+        &TwinConfig::default(),
+        Human::Absent,
+        ArmChoice::External(&mut arm),
+        &mut recorder,
+    )
+    .expect("the episode runs");
+    assert!(report.stopped.is_some(), "{report:#?}");
+    let entities: Vec<String> = recorder.entities().map(str::to_string).collect();
+    recorder.close().expect("the recording is flushed");
+    assert!(
+        entities.iter().any(|e| e == "plots/markers/stop"),
+        "{entities:?}"
+    );
+    if rerun_available() {
+        let found = read_back(&path);
+        // The marker's style is static; the stop itself is the one row on the timeline.
+        let stop = &found["entities"]["plots/markers/stop"];
+        assert_eq!(stop["rows"].as_u64(), Some(2), "{stop}");
+        let timelines = stop["timelines"].as_array().expect("timelines");
+        assert!(timelines.iter().any(|t| t == "sim_time"), "{stop}");
+    }
+}
