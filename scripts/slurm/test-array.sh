@@ -22,7 +22,10 @@ if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
         echo "needs slurm-wlm and munge: sudo apt-get install -y slurm-wlm munge" >&2
         exit 1
     fi
-    apt-get install -y -q slurm-wlm munge >/dev/null
+    export DEBIAN_FRONTEND=noninteractive
+    # The package lists may be missing or stale on a fresh machine.
+    apt-get install -y -q slurm-wlm munge >/dev/null \
+        || { apt-get update -q >/dev/null && apt-get install -y -q slurm-wlm munge >/dev/null; }
 fi
 
 rm -rf "$work" && mkdir -p "$work"/{state,spool,log,out}
