@@ -44,25 +44,7 @@ fn dispatch(command: Command) -> Result<(), CliError> {
     match command {
         Command::Check { files } => schedule::check(&files),
         Command::Generate { case, seed, output } => schedule::generate(case, seed, output),
-        Command::Schedule {
-            file,
-            lambda,
-            time_limit,
-            tick,
-            solver,
-            robustness,
-            json,
-        } => schedule::schedule(
-            &file,
-            &schedule::Settings {
-                lambda,
-                time_limit,
-                tick,
-                solver,
-                robustness,
-            },
-            json,
-        ),
+        Command::Schedule(args) => schedule::schedule(&args),
         Command::Simulate(args) => simulate::command(args),
         Command::Study(args) => study::command(args),
         Command::Run(args) => twin::run(&args),

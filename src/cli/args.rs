@@ -35,27 +35,7 @@ pub enum Command {
         output: Option<PathBuf>,
     },
     /// Solve a task file and print a Gantt chart (or the spec's JSON).
-    Schedule {
-        file: PathBuf,
-        /// Weight of the rejection term (0: pure makespan).
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-        lambda: f64,
-        /// Time limit in seconds.
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-        time_limit: f64,
-        /// Seconds per tick.
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-        tick: f64,
-        /// Solver: auto, exact or cp.
-        #[arg(long, default_value = "auto")]
-        solver: String,
-        /// Also execute the plan as it stands (no re-planning) in N episodes of the file's
-        /// model, and print the p10, p50 and p90 of the makespans it gives.
-        #[arg(long, value_name = "N")]
-        robustness: Option<u64>,
-        #[arg(long)]
-        json: bool,
-    },
+    Schedule(ScheduleArgs),
     /// Run one episode of the paper's probabilistic simulation: the event log and a Gantt
     /// chart of the first plan against what happened.
     Simulate(SimulateArgs),
@@ -77,6 +57,30 @@ pub enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// `tandem schedule`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ScheduleArgs {
+    pub file: PathBuf,
+    /// Weight of the rejection term (0: pure makespan).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub lambda: f64,
+    /// Time limit in seconds.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub time_limit: f64,
+    /// Seconds per tick.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub tick: f64,
+    /// Solver: auto, exact or cp.
+    #[arg(long, default_value = "auto")]
+    pub solver: String,
+    /// Also execute the plan as it stands (no re-planning) in N episodes of the file's
+    /// model, and print the p10, p50 and p90 of the makespans it gives.
+    #[arg(long, value_name = "N")]
+    pub robustness: Option<u64>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `tandem calibrate`.

@@ -7,6 +7,7 @@ use crate::scheduler::{self, PlanParams};
 use crate::{gantt, limits, task};
 
 use super::CliError;
+use super::args::ScheduleArgs;
 use super::error::{count_in_range, in_range};
 
 /// Loads every file, prints a summary line for each good one and every error, and fails if
@@ -56,19 +57,10 @@ pub fn generate(case: u8, seed: u64, output: Option<PathBuf>) -> Result<(), CliE
     Ok(())
 }
 
-/// What `tandem schedule` was asked, apart from the file and the output form.
-pub struct Settings {
-    pub lambda: f64,
-    pub time_limit: f64,
-    pub tick: f64,
-    pub solver: String,
-    /// Episodes that execute the plan as it stands, if asked.
-    pub robustness: Option<u64>,
-}
-
 /// Solves one file and prints the chart and summary, or the spec's JSON; with
 /// `robustness`, also the makespans the plan gives when executed under the file's model.
-pub fn schedule(file: &Path, args: &Settings, json: bool) -> Result<(), CliError> {
+pub fn schedule(args: &ScheduleArgs) -> Result<(), CliError> {
+    let file = args.file.as_path();
     let set = task::load(file)?;
     let solver = solver_arg(&args.solver)?;
     let params = PlanParams {
@@ -103,7 +95,7 @@ pub fn schedule(file: &Path, args: &Settings, json: bool) -> Result<(), CliError
         (Some(n), Some(plan)) => Some(robustness(file, &set, plan, problem.tick, n)?),
         _ => None,
     };
-    if json {
+    if args.json {
         let mut out = solution.to_json(&problem);
         if let Some(r) = &robustness {
             out["robustness"] = r.to_json();
