@@ -33,10 +33,14 @@ impl Telemetry for Stops {
 
 /// The wall with the simulated worker, on `arm`; what the episode reported and told of stops.
 fn wall_on(arm: &mut IdealArm) -> (tandem::twin::TwinReport, Stops) {
+    wall_on_with(arm, &TwinConfig::default())
+}
+
+fn wall_on_with(arm: &mut IdealArm, config: &TwinConfig) -> (tandem::twin::TwinReport, Stops) {
     let mut stops = Stops::default();
     let report = run_episode_on(
         &wall(),
-        &TwinConfig::default(),
+        config,
         Human::Worker(WorkerConfig::default()),
         ArmChoice::External(arm),
         &mut stops,
@@ -68,9 +72,31 @@ fn the_twin_mirrors_an_external_arm_that_builds_the_wall_with_the_worker() {
 fn a_lost_connection_stops_the_arm_and_the_episode_says_why() {
     let mut arm = IdealArm::new(TwinConfig::default().skills.home)
         .fail_at(12.0, Fault::CommunicationLost("cable pulled".into()));
-    let (report, stops) = wall_on(&mut arm);
+    let dir = std::env::temp_dir().join(format!("tandem-lost-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let journal = dir.join("episode.jsonl");
+    let config = TwinConfig {
+        journal: Some(journal.clone()),
+        ..TwinConfig::default()
+    };
+    let (report, stops) = wall_on_with(&mut arm, &config);
     let why = report.stopped.clone().expect("the episode stopped");
     assert!(why.contains("communication lost: cable pulled"), "{why}");
+    // The task under way was reported failed, and the executive's answer to it is journalled:
+    // the last update takes the failure and re-plans.
+    assert_eq!(report.failures, 1, "{report:#?}");
+    let task = why
+        .split("its task ")
+        .nth(1)
+        .and_then(|t| t.strip_suffix(" failed"))
+        .unwrap_or_else(|| panic!("the message names the failed task: {why}"));
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    let events = &last["update"]["events"];
+    assert_eq!(events[0]["event"], "failed", "{last}");
+    assert_eq!(events[0]["task"], task, "{last}");
+    assert_eq!(events[0]["agent"], "robot", "{last}");
+    std::fs::remove_dir_all(&dir).ok();
     assert!(report.tasks_done < report.tasks_total);
     assert_eq!(
         report.faults,

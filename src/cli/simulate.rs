@@ -200,6 +200,9 @@ fn entry_json(job: &TaskSet, logged: &Logged) -> Value {
             Event::Undone { task } => {
                 json!({"time": logged.time, "event": "undone", "task": id(task)})
             }
+            Event::Failed { task, agent } => {
+                json!({"time": logged.time, "event": "failed", "task": id(task), "agent": who(agent)})
+            }
         },
         Entry::Out(c) => {
             let kind = match c {

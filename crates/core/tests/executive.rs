@@ -267,6 +267,105 @@ fn undone_progress_is_done_again() {
     assert!(!exec.job().all_done());
 }
 
+/// Starts `task`'s preparation by `agent` at time 0.
+fn started(task: usize, agent: usize) -> Timed {
+    at(
+        0.0,
+        Event::PhaseStarted {
+            task,
+            agent,
+            phase: Phase::Preparation,
+        },
+    )
+}
+
+#[test]
+fn a_task_the_robot_fails_goes_to_the_human_and_is_not_given_back() {
+    // b is either agent's; put the robot on it by having the human decline a first.
+    let set = job(&[
+        ("a", &[("human", 1.0, 1.0, 1.0, 0.0)], &[]),
+        (
+            "b",
+            &[("robot", 1.0, 1.0, 1.0, 0.0), ("human", 4.0, 4.0, 4.0, 0.0)],
+            &[],
+        ),
+    ]);
+    let mut exec = Executive::new(set, cobos());
+    let first = exec.update(0.0, &[]).expect("start");
+    assert!(first.commands.contains(&Command::Assign {
+        task: 1,
+        agent: ROBOT
+    }));
+    exec.update(0.5, &[started(1, ROBOT)]).expect("started");
+    let before = replans(&exec);
+    let d = exec
+        .update(
+            1.5,
+            &[at(
+                1.5,
+                Event::Failed {
+                    task: 1,
+                    agent: ROBOT,
+                },
+            )],
+        )
+        .expect("a failure is taken");
+    assert!(replans(&exec) > before, "a failure re-plans");
+    assert_eq!(exec.job().failures(), 1);
+    let rec = exec.job().task(1);
+    assert_eq!(rec.phase_start, [None; 3], "its progress is lost");
+    assert_eq!(exec.job().allowed(1).collect::<Vec<_>>(), vec![HUMAN]);
+    assert!(
+        d.commands
+            .iter()
+            .all(|c| c.agent() != ROBOT || c.task() != 1),
+        "the robot is not given b again: {:?}",
+        d.commands
+    );
+}
+
+#[test]
+fn a_task_only_the_failing_agent_may_do_waits_for_it() {
+    let set = job(&[("a", &[("robot", 1.0, 1.0, 1.0, 0.0)], &[])]);
+    let mut exec = Executive::new(set, cobos());
+    exec.update(0.0, &[]).expect("start");
+    exec.update(0.5, &[started(0, ROBOT)]).expect("started");
+    let d = exec
+        .update(
+            1.0,
+            &[at(
+                1.0,
+                Event::Failed {
+                    task: 0,
+                    agent: ROBOT,
+                },
+            )],
+        )
+        .expect("a failure is taken");
+    assert_eq!(exec.job().allowed(0).collect::<Vec<_>>(), vec![ROBOT]);
+    assert_eq!(
+        d.commands,
+        vec![Command::Assign {
+            task: 0,
+            agent: ROBOT
+        }]
+    );
+    // Only a task the agent holds can fail; the human holds nothing.
+    let err = exec
+        .update(
+            2.0,
+            &[at(
+                2.0,
+                Event::Failed {
+                    task: 0,
+                    agent: HUMAN,
+                },
+            )],
+        )
+        .expect_err("the human was not doing a");
+    assert!(err.to_string().contains("human fails a"), "{err}");
+}
+
 #[test]
 fn the_human_starting_a_robot_planned_task_replans() {
     let set = job(&[
@@ -968,4 +1067,40 @@ fn a_replay_under_a_1_ms_budget_matches_its_journal() {
     // Line 1 is the header.
     assert_eq!(d.line, index + 2);
     assert!(d.solves.is_some(), "{d:?}");
+}
+
+#[test]
+fn every_event_survives_the_journal_record() {
+    use tandem_core::executive::journal::EventRecord;
+    let set = two_tasks();
+    let events = [
+        Event::Accepted {
+            task: 1,
+            agent: HUMAN,
+        },
+        Event::Rejected {
+            task: 1,
+            agent: HUMAN,
+        },
+        Event::PhaseStarted {
+            task: 0,
+            agent: ROBOT,
+            phase: Phase::Execution,
+        },
+        Event::Completed {
+            task: 0,
+            agent: ROBOT,
+        },
+        Event::Undone { task: 0 },
+        Event::Failed {
+            task: 1,
+            agent: ROBOT,
+        },
+    ];
+    for (k, event) in events.into_iter().enumerate() {
+        let timed = at(k as f64 + 0.25, event);
+        let line = serde_json::to_string(&EventRecord::of(&set, &timed)).expect("serialises");
+        let back: EventRecord = serde_json::from_str(&line).expect("parses");
+        assert_eq!(back.timed(&set).expect("names resolve"), timed, "{line}");
+    }
 }

@@ -51,7 +51,7 @@ fn describe(name: &str, r: &TwinReport, kind: &str) -> String {
          blocks at goal      {} (off the table: {}); worst error {:.1} mm, {:.2} deg\n\
          grasp retries       {} (place retries {})\n\
          joint-limit use     {:.3} (position {:.3}, velocity {:.3}, torque {:.3})\n\
-         re-plans            {}, rejections {}, undos {}\n\
+         re-plans            {}, rejections {}, undos {}, failed tasks {}\n\
          real-time factor    {:.1}x ({:.1} s simulated in {:.2} s)\n{}",
         opt(r.makespan_s),
         opt(r.planned_makespan_s),
@@ -70,6 +70,7 @@ fn describe(name: &str, r: &TwinReport, kind: &str) -> String {
         r.replans,
         r.rejections,
         r.undos,
+        r.failures,
         r.real_time_factor,
         r.sim_time_s,
         r.wall_s,

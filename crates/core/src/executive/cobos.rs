@@ -200,6 +200,7 @@ impl Cobos {
             match *e {
                 Event::Rejected { .. } => return Some("rejection"),
                 Event::Undone { .. } => return Some("progress undone"),
+                Event::Failed { .. } => return Some("task failed"),
                 Event::PhaseStarted { task, agent, .. } if plan.tasks[task].agent != agent => {
                     return Some("plan obsolete");
                 }

@@ -23,6 +23,10 @@ pub enum Event {
     Completed { task: TaskIdx, agent: AgentIdx },
     /// Progress was lost (a block was removed): the task must be done again.
     Undone { task: TaskIdx },
+    /// The agent could not go on with the task it was given (its arm faulted, or refused a
+    /// motion): the task's progress is lost and it must be done again, by another agent when
+    /// one may do it (the failed agent is then not given it again), else by the same one.
+    Failed { task: TaskIdx, agent: AgentIdx },
 }
 
 /// An event with the time it happened, in seconds. A world may report an event later than it
@@ -93,6 +97,7 @@ impl fmt::Display for Describe<'_, &Event> {
             }
             Event::Completed { task, agent } => write!(f, "{} completes {}", who(agent), id(task)),
             Event::Undone { task } => write!(f, "{} is undone", id(task)),
+            Event::Failed { task, agent } => write!(f, "{} fails {}", who(agent), id(task)),
         }
     }
 }

@@ -81,6 +81,7 @@ pub struct JobState {
     tasks: Vec<TaskRecord>,
     rejections: u32,
     undos: u32,
+    failures: u32,
     priority: Vec<AgentIdx>,
 }
 
@@ -106,6 +107,7 @@ impl JobState {
             tasks,
             rejections: 0,
             undos: 0,
+            failures: 0,
             priority,
         }
     }
@@ -137,6 +139,11 @@ impl JobState {
 
     pub fn undos(&self) -> u32 {
         self.undos
+    }
+
+    /// How many times an agent failed a task it was given.
+    pub fn failures(&self) -> u32 {
+        self.failures
     }
 
     pub fn all_done(&self) -> bool {
@@ -354,6 +361,23 @@ impl JobState {
                 rec.end = None;
                 self.undos += 1;
             }
+            Event::Failed { task, agent } => {
+                check_task(task)?;
+                match self.tasks[task].status {
+                    Status::Assigned { agent: a } | Status::Running { agent: a, .. }
+                        if a == agent => {}
+                    _ => return Err(self.unexpected(event)),
+                }
+                let others = self.allowed(task).any(|a| a != agent);
+                let rec = &mut self.tasks[task];
+                rec.status = Status::Waiting;
+                rec.phase_start = [None; 3];
+                rec.end = None;
+                if others && !rec.rejected_by.contains(&agent) {
+                    rec.rejected_by.push(agent);
+                }
+                self.failures += 1;
+            }
         }
         Ok(())
     }
@@ -395,7 +419,8 @@ impl JobState {
             | Event::Rejected { task, .. }
             | Event::PhaseStarted { task, .. }
             | Event::Completed { task, .. }
-            | Event::Undone { task } => task,
+            | Event::Undone { task }
+            | Event::Failed { task, .. } => task,
         };
         ExecError::Unexpected {
             event: super::Describe(&self.set, event).to_string(),

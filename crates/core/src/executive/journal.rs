@@ -186,6 +186,11 @@ pub enum EventRecord {
         time: f64,
         task: String,
     },
+    Failed {
+        time: f64,
+        task: String,
+        agent: String,
+    },
 }
 
 /// A command out, by ids.
@@ -337,7 +342,8 @@ impl EventRecord {
             | EventRecord::Rejected { time, .. }
             | EventRecord::PhaseStarted { time, .. }
             | EventRecord::Completed { time, .. }
-            | EventRecord::Undone { time, .. } => *time,
+            | EventRecord::Undone { time, .. }
+            | EventRecord::Failed { time, .. } => *time,
         }
     }
 
@@ -372,6 +378,11 @@ impl EventRecord {
             Event::Undone { task } => EventRecord::Undone {
                 time,
                 task: id(set, task),
+            },
+            Event::Failed { task, agent: a } => EventRecord::Failed {
+                time,
+                task: id(set, task),
+                agent: agent(set, a),
             },
         }
     }
@@ -434,6 +445,17 @@ impl EventRecord {
                 },
             ),
             EventRecord::Undone { time, task: t } => (*time, Event::Undone { task: task(t)? }),
+            EventRecord::Failed {
+                time,
+                task: t,
+                agent: a,
+            } => (
+                *time,
+                Event::Failed {
+                    task: task(t)?,
+                    agent: who(a)?,
+                },
+            ),
         };
         limits::CLOCK_S
             .check("event time", time)

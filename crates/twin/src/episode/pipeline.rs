@@ -30,7 +30,8 @@ use tandem_agents::human::synthetic::{RobotSeen, SyntheticWorker};
 use tandem_agents::robot::driver::{DriverError, MotionStatus};
 use tandem_agents::robot::kinematics::RobotModel;
 use tandem_agents::robot::panda;
-use tandem_core::executive::{Cobos, CobosConfig, Executive, Timed, journal};
+use tandem_core::executive::job::Status;
+use tandem_core::executive::{Cobos, CobosConfig, Event, Executive, Timed, journal};
 use tandem_core::task::{AgentIdx, TaskSet};
 
 use super::people::{self, People, predecessors_placed};
@@ -282,7 +283,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
         self.judge_safety(now, &mut hand);
         self.tick_tree();
         self.step_physics(now);
-        if let Flow::Stop = self.check_arm(now, telemetry) {
+        if let Flow::Stop = self.check_arm(now, telemetry)? {
             return Ok(Flow::Stop);
         }
         self.record(telemetry, tcp, &hand);
@@ -573,16 +574,34 @@ impl<'a, A: CellArm> Episode<'a, A> {
         self.steps += 1;
     }
 
-    /// A fault, a lost connection, or a twin that lost the arm: stop, and say why.
-    fn check_arm(&mut self, now: f64, telemetry: &mut dyn Telemetry) -> Flow {
+    /// A fault, a lost connection, or a twin that lost the arm: stop, and say why. The task
+    /// the robot was doing is reported failed first, so the executive re-plans it as it would
+    /// any failure, and the journal and the recording have that update.
+    fn check_arm(&mut self, now: f64, telemetry: &mut dyn Telemetry) -> Result<Flow, TwinError> {
         let Some(why) = arm_fault(&self.skills.arm) else {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         };
         self.skills.arm.stop();
-        let why = format!("at {now:.3} s the arm stopped: {why}");
+        let mut why = format!("at {now:.3} s the arm stopped: {why}");
+        let job = self.executive.job();
+        let running = (0..self.set.tasks.len()).find(
+            |&t| matches!(job.task(t).status, Status::Running { agent, .. } if agent == self.robot),
+        );
+        if let Some(task) = running {
+            self.pending.push(Timed {
+                time: now,
+                event: Event::Failed {
+                    task,
+                    agent: self.robot,
+                },
+            });
+            self.next_update = now;
+            self.decide(now, telemetry)?;
+            why.push_str(&format!("; its task {} failed", self.set.tasks[task].id));
+        }
         telemetry.stopped(now, &why);
         self.report.stopped = Some(why);
-        Flow::Stop
+        Ok(Flow::Stop)
     }
 
     /// The tick, after the physics step, to the telemetry.

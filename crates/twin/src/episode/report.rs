@@ -37,6 +37,8 @@ pub struct TwinReport {
     pub replans: usize,
     pub rejections: u32,
     pub undos: u32,
+    /// Tasks an agent could not go on with (the robot's task under way when its arm faulted).
+    pub failures: u32,
     /// Worst final block error, metres and degrees.
     pub worst_goal_distance_m: f64,
     pub worst_goal_angle_deg: f64,
@@ -150,6 +152,7 @@ impl TwinReport {
         }
         self.rejections = executive.job().rejections();
         self.undos = executive.job().undos();
+        self.failures = executive.job().failures();
         self.log = executive
             .log()
             .iter()
