@@ -6,8 +6,9 @@
 use crate::sim_arm::SimArm;
 use crate::world::Cell;
 use tandem_agents::robot::driver::{
-    ArmMonitor, ArmStatus, DriverError, ExternalArm, Gripper, GripperState, JointSample,
-    JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus, SpeedScaling, Stop,
+    ArmMonitor, ArmStatus, DriverError, ExternalArm, Gripper, GripperState, GripperStatus,
+    JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus,
+    SpeedScaling, Stop,
 };
 use tandem_agents::robot::limits::LimitUse;
 
@@ -109,8 +110,21 @@ impl Gripper for Mirrored<'_> {
         self.twin.grasp(width, tolerance, speed, force)
     }
 
+    /// The real hand's state, held at `Moving` until the twin's fingers have done the same, and
+    /// `Missed` when they closed on nothing while the real ones hold. A real hand may report a
+    /// grasp done long before the twin's fingers close (a simulator's hand at once); lifting
+    /// then would leave the twin's brick behind, and the twin would no longer mirror the cell.
     fn gripper(&self) -> GripperState {
-        self.real.gripper()
+        let (real, twin) = (self.real.gripper(), self.twin.gripper());
+        let status = match (real.status, twin.status) {
+            (GripperStatus::Moving, _) | (_, GripperStatus::Moving) => GripperStatus::Moving,
+            (GripperStatus::Missed, _) | (_, GripperStatus::Missed) => GripperStatus::Missed,
+            (real, _) => real,
+        };
+        GripperState {
+            width: real.width,
+            status,
+        }
     }
 }
 
