@@ -343,6 +343,11 @@ pub trait ExternalArm: Arm {
     /// Called once per control cycle at `now` (seconds since the episode started), before the
     /// state is read. A driver whose state arrives on its own thread does nothing here.
     fn poll(&mut self, _now: f64) {}
+
+    /// Which arm this is, so that motions are planned within its limits.
+    fn model(&self) -> crate::robot::ArmModel {
+        crate::robot::ArmModel::Panda
+    }
 }
 
 #[cfg(test)]

@@ -387,7 +387,11 @@ impl SpeedScaling for FrankaArm {
 }
 
 /// The twin mirrors the real arm; its state arrives on the control thread.
-impl crate::robot::driver::ExternalArm for FrankaArm {}
+impl crate::robot::driver::ExternalArm for FrankaArm {
+    fn model(&self) -> ArmModel {
+        self.limits.model
+    }
+}
 
 impl ArmMonitor for FrankaArm {
     fn status(&self) -> ArmStatus {

@@ -80,7 +80,70 @@ impl ArmModel {
         }
         Ok(limits)
     }
+
+    /// The limits the skills plan with when they drive this arm over the wire:
+    /// [`motion_limits`](Self::motion_limits), with each joint's acceleration kept under what
+    /// one missed control cycle turns into jerk. When a command misses its cycle `Δt`, the
+    /// robot extrapolates the last one at constant velocity. The next command is on the
+    /// planned path again, so the robot's differences then read an acceleration of `1.5 a`
+    /// after a cycle of none: a jerk of `1.5 a / Δt`. On a loaded machine the simulated FR3
+    /// aborted the wall so, with a jerk of 5142 rad/s³ (its limit 5000), where the Panda's
+    /// planning limits allow 5 rad/s².
+    ///
+    /// # Errors
+    /// [`motion::MotionError::BadScale`] for a scale outside (0, 1].
+    pub fn wire_limits(self, scale: f64) -> Result<motion::MotionLimits, motion::MotionError> {
+        let mut limits = self.motion_limits(scale)?;
+        for (j, l) in self.limits().iter().enumerate() {
+            let survives_a_missed_cycle = MISSED_CYCLE_SHARE * l.qddd * CONTROL_CYCLE / 1.5;
+            limits.acceleration[j] = limits.acceleration[j].min(survives_a_missed_cycle);
+        }
+        Ok(limits)
+    }
 }
+
+impl ArmModel {
+    /// How much of the arm's position-dependent velocity envelope a trajectory uses: the
+    /// largest |velocity| over its bound, over its samples and joints (0 for an arm without an
+    /// envelope, the Panda). The envelope narrows towards each end of a joint's range, which a
+    /// planner with flat velocity limits does not see.
+    pub fn envelope_use(self, trajectory: &driver::JointTrajectory) -> f64 {
+        let ArmModel::Fr3 = self else {
+            return 0.0;
+        };
+        let dt = trajectory.dt;
+        let mut worst: f64 = 0.0;
+        for pair in trajectory.q.windows(2) {
+            for (j, envelope) in fr3::VELOCITY_ENVELOPE.iter().enumerate() {
+                let v = (pair[1][j] - pair[0][j]) / dt;
+                // The envelope is monotonic in q, so the segment's ends bound it.
+                let (lo_a, hi_a) = envelope.bounds(pair[0][j]);
+                let (lo_b, hi_b) = envelope.bounds(pair[1][j]);
+                let bound = if v >= 0.0 {
+                    hi_a.min(hi_b)
+                } else {
+                    -lo_a.max(lo_b)
+                };
+                let used = if bound > 0.0 {
+                    v.abs() / bound
+                } else if v == 0.0 {
+                    0.0
+                } else {
+                    f64::INFINITY
+                };
+                worst = worst.max(used);
+            }
+        }
+        worst
+    }
+}
+
+/// The arm's control period, in seconds (Franka's 1 kHz).
+pub const CONTROL_CYCLE: f64 = 0.001;
+
+/// The share of the jerk limit that a missed cycle may use up (see
+/// [`ArmModel::wire_limits`]); the rest is the planned motion's own jerk.
+const MISSED_CYCLE_SHARE: f64 = 0.75;
 
 impl std::fmt::Display for ArmModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

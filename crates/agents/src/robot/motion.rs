@@ -187,6 +187,18 @@ impl MotionLimits {
         }
     }
 
+    /// The same limits for a motion played `factor` (≥ 1) times slower: velocity over
+    /// `factor`, acceleration over its square, jerk over its cube.
+    pub fn slowed(&self, factor: f64) -> Self {
+        let k = factor.max(1.0);
+        Self {
+            velocity: self.velocity.map(|v| v / k),
+            acceleration: self.acceleration.map(|a| a / (k * k)),
+            jerk: self.jerk.map(|j| j / (k * k * k)),
+            ..*self
+        }
+    }
+
     /// Rejects non-finite or non-positive maxima and empty position ranges (the fields are
     /// public, so every planner checks them).
     pub fn check(&self) -> Result<()> {

@@ -181,11 +181,16 @@ pub fn run_episode_on(
         ArmChoice::Sim => pipeline::run(set, config, human, telemetry, |cell, home| {
             SimArm::new(cell, home)
         }),
-        ArmChoice::External(real) => pipeline::run(set, config, human, telemetry, |cell, _| {
-            // The twin starts where the real arm is.
-            let q = real.joint_state().q;
-            let twin = SimArm::new(cell, q)?;
-            Ok(Mirrored::new(real, twin))
-        }),
+        ArmChoice::External(real) => {
+            // The skills plan within the limits of the arm they drive.
+            let mut config = config.clone();
+            config.skills.wire = Some(real.model());
+            pipeline::run(set, &config, human, telemetry, |cell, _| {
+                // The twin starts where the real arm is.
+                let q = real.joint_state().q;
+                let twin = SimArm::new(cell, q)?;
+                Ok(Mirrored::new(real, twin))
+            })
+        }
     }
 }

@@ -25,6 +25,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use tandem_agents::bt::Action;
+use tandem_agents::robot::ArmModel;
 use tandem_agents::robot::driver::{Arm, GripperStatus};
 use tandem_agents::robot::kinematics::{self, IkOptions, Pose};
 use tandem_agents::robot::motion::{self, MotionLimits};
@@ -50,6 +51,10 @@ pub struct Scene {
 pub struct SkillConfig {
     /// Fraction of the Panda's velocity, acceleration and jerk limits that motions use.
     pub speed_scale: f64,
+    /// The arm outside the twin that the skills drive, if any (the twin mirrors it): motions
+    /// then keep within its limits as well, and within what survives a missed control cycle
+    /// on the wire (`ArmModel::wire_limits`). `None` for the twin's own arm.
+    pub wire: Option<ArmModel>,
     /// Height of the TCP above a grasp pose for the approach and retreat.
     pub approach: f64,
     /// TCP height above the table from which the robot descends into the assembly area to
@@ -82,6 +87,7 @@ impl Default for SkillConfig {
     fn default() -> Self {
         SkillConfig {
             speed_scale: 0.5,
+            wire: None,
             approach: 0.08,
             above_area: 0.16,
             grasp_force: 10.0,
@@ -172,10 +178,18 @@ pub struct RobotSkills<A: Arm> {
 impl<A: Arm> RobotSkills<A> {
     pub fn new(arm: A, blocks: Vec<Block>, config: SkillConfig, dt: f64, seed: u64) -> Self {
         // Invariant: 0.5 is a valid scale; other scales come from the config and are checked.
-        let limits = MotionLimits::panda(config.speed_scale.clamp(0.05, 1.0))
-            .expect("a scale within (0, 1]");
-        let slow_limits = MotionLimits::panda((config.speed_scale * RESUME_SPEED).clamp(0.05, 1.0))
-            .expect("a scale within (0, 1]");
+        let plan = |scale: f64| {
+            let scale = scale.clamp(0.05, 1.0);
+            // Invariant: the scale is clamped into (0, 1].
+            match config.wire {
+                Some(arm) => arm.wire_limits(scale),
+                None => MotionLimits::panda(scale),
+            }
+            .expect("a scale within (0, 1]")
+        };
+        let limits = plan(config.speed_scale);
+        let slow_limits = plan(config.speed_scale * RESUME_SPEED);
+        let evade_limits = plan(EVADE_SPEED);
         RobotSkills {
             arm,
             kin: kinematics::Arm::panda(),
@@ -186,7 +200,7 @@ impl<A: Arm> RobotSkills<A> {
             slow_limits,
             resume_slow: false,
             to_wait: false,
-            evade_limits: MotionLimits::panda(EVADE_SPEED).expect("a scale within (0, 1]"),
+            evade_limits,
             dt,
             rng: ChaCha8Rng::seed_from_u64(seed),
             ik: IkOptions {

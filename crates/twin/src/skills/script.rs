@@ -4,8 +4,8 @@
 use std::collections::VecDeque;
 
 use tandem_agents::bt::{Action, LeafStatus};
-use tandem_agents::robot::driver::{Arm, GripperStatus, MotionStatus};
-use tandem_agents::robot::motion;
+use tandem_agents::robot::driver::{Arm, GripperStatus, JointTrajectory, MotionStatus};
+use tandem_agents::robot::motion::{self, MotionError, MotionLimits};
 
 use super::{RobotSkills, SkillError, Step};
 
@@ -72,29 +72,31 @@ impl<A: Arm> RobotSkills<A> {
                 .as_ref()
                 .is_some_and(|(a, _)| *a == Action::Evade);
             let limits = if evading {
-                &self.evade_limits
+                self.evade_limits
             } else if self.resume_slow {
-                &self.slow_limits
+                self.slow_limits
             } else {
-                &self.limits
+                self.limits
             };
             let sent = match step {
-                Step::Joint(goal) => motion::joint_motion(q, *goal, limits, self.dt)
+                Step::Joint(goal) => self
+                    .plan_motion(limits, |s, l| motion::joint_motion(q, *goal, l, s.dt))
                     .map_err(SkillError::from)
                     .and_then(|t| {
                         self.arm
                             .follow(t)
                             .map_err(|e| SkillError::Ik(e.to_string()))
                     }),
-                Step::Line(target) => {
-                    motion::cartesian_line(&mut self.kin, q, target, limits, self.dt, &mut self.rng)
-                        .map_err(SkillError::from)
-                        .and_then(|t| {
-                            self.arm
-                                .follow(t)
-                                .map_err(|e| SkillError::Ik(e.to_string()))
-                        })
-                }
+                Step::Line(target) => self
+                    .plan_motion(limits, |s, l| {
+                        motion::cartesian_line(&mut s.kin, q, target, l, s.dt, &mut s.rng)
+                    })
+                    .map_err(SkillError::from)
+                    .and_then(|t| {
+                        self.arm
+                            .follow(t)
+                            .map_err(|e| SkillError::Ik(e.to_string()))
+                    }),
                 Step::Open(width) => self
                     .arm
                     .move_gripper(*width, 0.1)
@@ -149,6 +151,38 @@ impl<A: Arm> RobotSkills<A> {
         }
     }
 }
+
+impl<A: Arm> RobotSkills<A> {
+    /// Plans a motion within `limits` and, on an arm with a velocity envelope (the FR3), slows
+    /// it until it uses at most [`ENVELOPE_SHARE`] of the envelope everywhere.
+    fn plan_motion(
+        &mut self,
+        limits: MotionLimits,
+        mut plan: impl FnMut(&mut Self, &MotionLimits) -> Result<JointTrajectory, MotionError>,
+    ) -> Result<JointTrajectory, MotionError> {
+        let Some(arm) = self.config.wire else {
+            return plan(self, &limits);
+        };
+        let mut limits = limits;
+        for _ in 0..ENVELOPE_TRIES {
+            let trajectory = plan(self, &limits)?;
+            let used = arm.envelope_use(&trajectory) / ENVELOPE_SHARE;
+            if used <= 1.0 {
+                return Ok(trajectory);
+            }
+            limits = limits.slowed(used * 1.05);
+        }
+        // The driver checks the envelope too, and refuses what still breaks it.
+        plan(self, &limits)
+    }
+}
+
+/// The share of the FR3's velocity envelope a planned motion may use. The simulated FR3's
+/// measured velocity overshot a command close to the envelope by 18 % near joint 4's stop, and
+/// the robot judges the measured velocity.
+const ENVELOPE_SHARE: f64 = 0.7;
+/// Re-timings tried to bring a motion within the envelope.
+const ENVELOPE_TRIES: usize = 4;
 
 /// After a planning failure, the skill waits this long before planning again (s).
 const REPLAN_DELAY: f64 = 0.5;
