@@ -604,7 +604,8 @@ fn spawn_wall(dir: &Path) -> Child {
 }
 
 /// What every fault must leave behind: a non-zero exit with a message naming it, no panic, a
-/// report saying why the episode stopped, and the journal up to the fault.
+/// report saying why the episode stopped, the robot's task under way reported failed, and the
+/// journal up to the fault, its last update taking the failure.
 fn check_stopped_run(code: Option<i32>, stdout: &str, stderr: &str, journal: &Path, named: &str) {
     assert_eq!(code, Some(1), "exit code: {stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
@@ -618,11 +619,16 @@ fn check_stopped_run(code: Option<i32>, stdout: &str, stderr: &str, journal: &Pa
     let done = report["tasks_done"].as_u64().unwrap_or(0);
     let total = report["tasks_total"].as_u64().unwrap_or(0);
     assert!(done < total, "{done} of {total} done");
-    let lines = std::fs::read_to_string(journal)
-        .expect("the journal")
-        .lines()
-        .count();
-    assert!(lines > 1, "the journal holds the updates up to the fault");
+    // Both faults come while the robot works on its first task.
+    assert!(stopped.contains("failed"), "{stopped}");
+    assert_eq!(report["failures"].as_u64(), Some(1), "{stopped}");
+    let text = std::fs::read_to_string(journal).expect("the journal");
+    assert!(
+        text.lines().count() > 1,
+        "the journal holds the updates up to the fault"
+    );
+    let last = text.lines().last().unwrap_or_default();
+    assert!(last.contains(r#""event":"failed""#), "{last}");
     tandem::executive::journal::read(journal).expect("a journal that reads back whole");
 }
 
@@ -637,13 +643,26 @@ fn a_server_killed_mid_wall_ends_the_run_with_a_named_fault() {
     let journal = dir.join("journal.jsonl");
     let mut child = spawn_wall(&dir);
     wait_for_execution(&mut child, &journal);
+    // SIGKILL from here, so that the clock starts at the kill and not after the script has
+    // waited for the process to go.
+    let dir_of_server = std::env::var_os("FRANKA_SIM_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/franka-sim"));
+    let pid = std::fs::read_to_string(dir_of_server.join("server.pid")).expect("the server's PID");
+    let sent = Command::new("kill")
+        .args(["-KILL", pid.trim()])
+        .status()
+        .expect("run kill");
+    assert!(sent.success(), "kill -KILL {pid}");
     let killed = Instant::now();
-    stop_server("kill");
     let (code, stdout, stderr, ended) = wait_exit(child);
     let took = ended.duration_since(killed).as_secs_f64();
+    stop_server("kill");
     eprintln!("{stderr}");
     eprintln!("killed mid-motion: tandem ended {took:.3} s after the kill (the bound is 2 s)");
     check_stopped_run(code, &stdout, &stderr, &journal, "communication lost");
+    // libfranka notices a dead link after its 1 s UDP timeout; the run then ends at once.
+    assert!(took <= 2.0, "the run ended {took:.3} s after the kill");
 }
 
 #[test]
@@ -653,14 +672,13 @@ fn a_motion_the_robot_rejects_ends_the_run_with_its_reason() {
         return;
     }
     let _restart = Restart;
-    // A robot stricter than the FR3: it takes at most 3 rad/s² on any joint, and aborts a
-    // motion that breaks that, as a real robot aborts one that breaks its limits. The move to
-    // the start pose (a quarter of the limits, 2.5 rad/s² at most) usually passes and the
-    // wall's first transit (half the Panda's) is rejected; on a loaded machine a late command
-    // can have the robot reject the move to the start pose already. Either way the run ends
-    // with the robot's reason.
+    // A robot stricter than the FR3: it takes at most 1.5 rad/s² on any joint, and aborts a
+    // motion that breaks that, as a real robot aborts one that breaks its limits. The wall's
+    // motions on an FR3 plan with up to 2.5 rad/s² (what survives a missed cycle), so its
+    // first transit is rejected, or already the move to the start pose (a quarter of the
+    // limits, up to 2.5 rad/s²). Either way the run ends with the robot's reason.
     stop_server("stop");
-    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "3.0")]);
+    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "1.5")]);
     let dir = out_dir("rejected");
     let journal = dir.join("journal.jsonl");
     let child = spawn_wall(&dir);
