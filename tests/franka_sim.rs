@@ -672,13 +672,13 @@ fn a_motion_the_robot_rejects_ends_the_run_with_its_reason() {
         return;
     }
     let _restart = Restart;
-    // A robot stricter than the FR3: it takes at most 1.5 rad/s² on any joint, and aborts a
+    // A robot stricter than the FR3: it takes at most 0.8 rad/s² on any joint, and aborts a
     // motion that breaks that, as a real robot aborts one that breaks its limits. The wall's
-    // motions on an FR3 plan with up to 2.5 rad/s² (what survives a missed cycle), so its
+    // motions on an FR3 plan with up to 1.25 rad/s² (what survives a missed cycle), so its
     // first transit is rejected, or already the move to the start pose (a quarter of the
     // limits, up to 2.5 rad/s²). Either way the run ends with the robot's reason.
     stop_server("stop");
-    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "1.5")]);
+    start_server(&[("FRANKA_SIM_MAX_JOINT_ACCELERATION", "0.8")]);
     let dir = out_dir("rejected");
     let journal = dir.join("journal.jsonl");
     let child = spawn_wall(&dir);

@@ -344,9 +344,11 @@ pub trait ExternalArm: Arm {
     /// state is read. A driver whose state arrives on its own thread does nothing here.
     fn poll(&mut self, _now: f64) {}
 
-    /// Which arm this is, so that motions are planned within its limits.
-    fn model(&self) -> crate::robot::ArmModel {
-        crate::robot::ArmModel::Panda
+    /// The Franka arm at the other end of the wire, if this is one: motions are then planned
+    /// within what it takes over the wire ([`crate::robot::ArmModel::wire_limits`]). `None`
+    /// for a stand-in that follows every trajectory as planned.
+    fn wire_model(&self) -> Option<crate::robot::ArmModel> {
+        None
     }
 }
 

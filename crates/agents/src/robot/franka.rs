@@ -388,8 +388,8 @@ impl SpeedScaling for FrankaArm {
 
 /// The twin mirrors the real arm; its state arrives on the control thread.
 impl crate::robot::driver::ExternalArm for FrankaArm {
-    fn model(&self) -> ArmModel {
-        self.limits.model
+    fn wire_model(&self) -> Option<ArmModel> {
+        Some(self.limits.model)
     }
 }
 

@@ -82,21 +82,23 @@ impl ArmModel {
     }
 
     /// The limits the skills plan with when they drive this arm over the wire:
-    /// [`motion_limits`](Self::motion_limits), with each joint's acceleration kept under what
-    /// one missed control cycle turns into jerk. When a command misses its cycle `Δt`, the
-    /// robot extrapolates the last one at constant velocity. The next command is on the
-    /// planned path again, so the robot's differences then read an acceleration of `1.5 a`
-    /// after a cycle of none: a jerk of `1.5 a / Δt`. On a loaded machine the simulated FR3
-    /// aborted the wall so, with a jerk of 5142 rad/s³ (its limit 5000), where the Panda's
-    /// planning limits allow 5 rad/s².
+    /// [`motion_limits`](Self::motion_limits), with each joint's acceleration at most a
+    /// quarter of its jerk limit times the control cycle. When our cycle and the robot's slip
+    /// by one (a late command, two in one of its cycles), the robot's differences read a jump
+    /// of about the planned acceleration within one cycle: a jerk of about `a / 1 ms`. At the
+    /// Panda's planning accelerations (up to 5 rad/s²) the simulated FR3 aborted the
+    /// robot-only wall so in two runs of three, with 5142 and 5570 rad/s³ against its 5000;
+    /// capped (1.25 rad/s² on the FR3), the runs on an idle machine passed. The quarter also
+    /// covers a robot that stood in for a missed command at constant velocity, cruder than
+    /// Control's constant acceleration: that reads as `3 a / 1 ms`.
     ///
     /// # Errors
     /// [`motion::MotionError::BadScale`] for a scale outside (0, 1].
     pub fn wire_limits(self, scale: f64) -> Result<motion::MotionLimits, motion::MotionError> {
         let mut limits = self.motion_limits(scale)?;
         for (j, l) in self.limits().iter().enumerate() {
-            let survives_a_missed_cycle = MISSED_CYCLE_SHARE * l.qddd * CONTROL_CYCLE / 1.5;
-            limits.acceleration[j] = limits.acceleration[j].min(survives_a_missed_cycle);
+            let survives_a_slip = SLIP_SHARE * l.qddd * CONTROL_CYCLE;
+            limits.acceleration[j] = limits.acceleration[j].min(survives_a_slip);
         }
         Ok(limits)
     }
@@ -141,9 +143,9 @@ impl ArmModel {
 /// The arm's control period, in seconds (Franka's 1 kHz).
 pub const CONTROL_CYCLE: f64 = 0.001;
 
-/// The share of the jerk limit that a missed cycle may use up (see
+/// The share of the jerk limit that a slip of one control cycle may use up (see
 /// [`ArmModel::wire_limits`]); the rest is the planned motion's own jerk.
-const MISSED_CYCLE_SHARE: f64 = 0.75;
+const SLIP_SHARE: f64 = 0.25;
 
 impl std::fmt::Display for ArmModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -180,5 +182,84 @@ mod tests {
             motion::MotionLimits::panda(1.0).ok().map(|l| l.velocity)
         );
         assert!(ArmModel::Fr3.motion_limits(0.0).is_err());
+    }
+
+    /// The largest |third difference| / dt³ of 1 kHz commands, per joint.
+    fn worst_jerk(q: &[[f64; DOF]]) -> [f64; DOF] {
+        let dt = CONTROL_CYCLE;
+        std::array::from_fn(|j| {
+            q.windows(4)
+                .map(|w| (w[3][j] - 3.0 * w[2][j] + 3.0 * w[1][j] - w[0][j]).abs() / dt.powi(3))
+                .fold(0.0, f64::max)
+        })
+    }
+
+    #[test]
+    fn a_missed_cycle_on_the_wire_stays_within_the_jerk_limit() {
+        // The evasions' share of the limits, the fastest the skills move.
+        const SCALE: f64 = 0.8;
+        let from = panda::Q_READY;
+        let mut to = from;
+        // A long move on every joint, so that each reaches its acceleration limit.
+        for (j, q) in to.iter_mut().enumerate() {
+            *q += if j % 2 == 0 { 0.8 } else { -0.5 };
+        }
+        for arm in ArmModel::ALL {
+            let limits = arm.wire_limits(SCALE).expect("a scale in (0, 1]");
+            let t = motion::joint_motion(from, to, &limits, CONTROL_CYCLE).expect("plans");
+            let robot = arm.limits();
+            // A robot that stands in for each missed command with the last one moved on at its
+            // velocity (cruder than Control's constant acceleration); the commands after it
+            // are on the path again.
+            let mut worst = [0.0f64; DOF];
+            for k in 2..t.q.len() - 1 {
+                let mut seen = t.q.clone();
+                seen[k] = std::array::from_fn(|j| 2.0 * t.q[k - 1][j] - t.q[k - 2][j]);
+                let jerk = worst_jerk(&seen[k.saturating_sub(4)..(k + 4).min(seen.len())]);
+                for j in 0..DOF {
+                    worst[j] = worst[j].max(jerk[j]);
+                }
+            }
+            for j in 0..DOF {
+                assert!(
+                    worst[j] <= robot[j].qddd,
+                    "{arm} joint {}: {:.0} rad/s³ over {}",
+                    j + 1,
+                    worst[j],
+                    robot[j].qddd
+                );
+            }
+            // Without the cap the same move breaks the FR3's limit on such a miss.
+            if arm == ArmModel::Fr3 {
+                let plain = arm.motion_limits(0.5).expect("scale 0.5");
+                let t = motion::joint_motion(from, to, &plain, CONTROL_CYCLE).expect("plans");
+                let k = t.q.len() / 5;
+                let mut seen = t.q.clone();
+                seen[k] = std::array::from_fn(|j| 2.0 * t.q[k - 1][j] - t.q[k - 2][j]);
+                let jerk = worst_jerk(&seen[k - 4..k + 4]);
+                assert!(
+                    (0..DOF).any(|j| jerk[j] > robot[j].qddd),
+                    "the uncapped move survives: {jerk:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_envelope_use_of_a_motion_towards_joint_4_s_stop() {
+        let mut from = panda::Q_READY;
+        from[3] = -2.6;
+        let mut to = from;
+        to[3] = -2.95;
+        let fast = motion::MotionLimits::panda(1.0).expect("scale 1");
+        let t = motion::joint_motion(from, to, &fast, CONTROL_CYCLE).expect("plans");
+        // Near the stop the FR3 may move towards it only as fast as it can still brake.
+        let used = ArmModel::Fr3.envelope_use(&t);
+        assert!(used > 1.0, "{used}");
+        assert_eq!(ArmModel::Panda.envelope_use(&t), 0.0);
+        let slow = fast.slowed(used / 0.7);
+        let t = motion::joint_motion(from, to, &slow, CONTROL_CYCLE).expect("plans");
+        let used = ArmModel::Fr3.envelope_use(&t);
+        assert!(used <= 0.75, "{used}");
     }
 }

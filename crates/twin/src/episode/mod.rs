@@ -182,9 +182,9 @@ pub fn run_episode_on(
             SimArm::new(cell, home)
         }),
         ArmChoice::External(real) => {
-            // The skills plan within the limits of the arm they drive.
+            // The skills plan within what the arm they drive takes over the wire.
             let mut config = config.clone();
-            config.skills.wire = Some(real.model());
+            config.skills.wire = real.wire_model();
             pipeline::run(set, &config, human, telemetry, |cell, _| {
                 // The twin starts where the real arm is.
                 let q = real.joint_state().q;

@@ -51,9 +51,9 @@ pub struct Scene {
 pub struct SkillConfig {
     /// Fraction of the Panda's velocity, acceleration and jerk limits that motions use.
     pub speed_scale: f64,
-    /// The arm outside the twin that the skills drive, if any (the twin mirrors it): motions
+    /// The Franka arm the skills drive over the wire, if any (the twin mirrors it): motions
     /// then keep within its limits as well, and within what survives a missed control cycle
-    /// on the wire (`ArmModel::wire_limits`). `None` for the twin's own arm.
+    /// (`ArmModel::wire_limits`). `None` for the twin's own arm and a stand-in.
     pub wire: Option<ArmModel>,
     /// Height of the TCP above a grasp pose for the approach and retreat.
     pub approach: f64,
