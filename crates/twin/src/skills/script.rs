@@ -79,24 +79,17 @@ impl<A: Arm> RobotSkills<A> {
                 self.limits
             };
             let sent = match step {
-                Step::Joint(goal) => self
-                    .plan_motion(limits, |s, l| motion::joint_motion(q, *goal, l, s.dt))
-                    .map_err(SkillError::from)
-                    .and_then(|t| {
-                        self.arm
-                            .follow(t)
-                            .map_err(|e| SkillError::Ik(e.to_string()))
-                    }),
-                Step::Line(target) => self
-                    .plan_motion(limits, |s, l| {
+                Step::Joint(goal) => {
+                    let planned =
+                        self.plan_motion(limits, |s, l| motion::joint_motion(q, *goal, l, s.dt));
+                    self.send(planned)
+                }
+                Step::Line(target) => {
+                    let planned = self.plan_motion(limits, |s, l| {
                         motion::cartesian_line(&mut s.kin, q, target, l, s.dt, &mut s.rng)
-                    })
-                    .map_err(SkillError::from)
-                    .and_then(|t| {
-                        self.arm
-                            .follow(t)
-                            .map_err(|e| SkillError::Ik(e.to_string()))
-                    }),
+                    });
+                    self.send(planned)
+                }
                 Step::Open(width) => self
                     .arm
                     .move_gripper(*width, 0.1)
@@ -174,6 +167,14 @@ impl<A: Arm> RobotSkills<A> {
         }
         // The driver checks the envelope too, and refuses what still breaks it.
         plan(self, &limits)
+    }
+
+    /// Hands a planned motion to the arm.
+    fn send(&mut self, planned: Result<JointTrajectory, MotionError>) -> Result<(), SkillError> {
+        let trajectory = planned?;
+        self.arm
+            .follow(trajectory)
+            .map_err(|e| SkillError::Ik(e.to_string()))
     }
 }
 
