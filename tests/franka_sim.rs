@@ -395,14 +395,19 @@ fn a_server_killed_mid_motion_is_a_lost_link_within_a_second_or_so() {
         assert!(started.elapsed() < HANG, "the motion never got going");
         sleep(Duration::from_millis(2));
     }
-    let killed = Instant::now();
-    stop_server("kill");
+    let killed = sigkill_server();
     let (fault, after) = wait_for_fault(&arm, killed);
+    stop_server("kill");
     eprintln!(
-        "killed mid-motion: the arm reported `{fault}` {:.3} s after the kill (expected about 1.1 s)",
+        "killed mid-motion: the arm reported `{fault}` {:.3} s after the kill (the bound is 2 s)",
         after.as_secs_f64()
     );
     assert!(matches!(fault, Fault::CommunicationLost(_)), "{fault:?}");
+    // libfranka notices a dead link after its 1 s UDP timeout.
+    assert!(
+        after.as_secs_f64() <= 2.0,
+        "the fault came {after:?} after the kill"
+    );
     assert!(matches!(arm.motion(), MotionStatus::Failed(_)));
     assert!(arm.recover().is_err(), "nothing to recover with");
     let dropped = Instant::now();
@@ -411,6 +416,21 @@ fn a_server_killed_mid_motion_is_a_lost_link_within_a_second_or_so() {
         "dropping the arm took {:.3} s",
         dropped.elapsed().as_secs_f64()
     );
+}
+
+/// Sends SIGKILL to the running franka-sim and returns when it was sent: the clock starts at
+/// the kill, not after `scripts/franka-sim.sh stop` has waited for the process to go.
+fn sigkill_server() -> Instant {
+    let dir_of_server = std::env::var_os("FRANKA_SIM_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/franka-sim"));
+    let pid = std::fs::read_to_string(dir_of_server.join("server.pid")).expect("the server's PID");
+    let sent = Command::new("kill")
+        .args(["-KILL", pid.trim()])
+        .status()
+        .expect("run kill");
+    assert!(sent.success(), "kill -KILL {pid}");
+    Instant::now()
 }
 
 /// A port on which nothing listens: bound by us, then released.
@@ -643,18 +663,7 @@ fn a_server_killed_mid_wall_ends_the_run_with_a_named_fault() {
     let journal = dir.join("journal.jsonl");
     let mut child = spawn_wall(&dir);
     wait_for_execution(&mut child, &journal);
-    // SIGKILL from here, so that the clock starts at the kill and not after the script has
-    // waited for the process to go.
-    let dir_of_server = std::env::var_os("FRANKA_SIM_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/franka-sim"));
-    let pid = std::fs::read_to_string(dir_of_server.join("server.pid")).expect("the server's PID");
-    let sent = Command::new("kill")
-        .args(["-KILL", pid.trim()])
-        .status()
-        .expect("run kill");
-    assert!(sent.success(), "kill -KILL {pid}");
-    let killed = Instant::now();
+    let killed = sigkill_server();
     let (code, stdout, stderr, ended) = wait_exit(child);
     let took = ended.duration_since(killed).as_secs_f64();
     stop_server("kill");
