@@ -305,8 +305,6 @@ impl Cobos {
             Problem::with_frozen(&planning, &params, &job.frozen(params.tick)).ok()?;
         if let Some(model) = self.config.authors {
             authors_view(&mut problem, model);
-        } else if std::env::var("TANDEM_COND").is_ok() {
-            conditional_view(&mut problem, job, &planning);
         }
         Some(problem)
     }
@@ -386,10 +384,6 @@ impl Cobos {
             .filter(|&t| job.is_available(t) && job.may_do(t, agent))
             .collect();
         candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
-        let max_candidates: usize = std::env::var("TANDEM_CAND")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(max_candidates);
         candidates.truncate(max_candidates.max(1));
         if candidates.len() <= 1 {
             return candidates.first().copied();
@@ -442,23 +436,6 @@ impl Cobos {
                     end: None,
                 });
                 let serial = repair::serial(&p, Some(plan));
-                let ho: u64 = std::env::var("TANDEM_HO")
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(0);
-                let serial = if ho > 0 {
-                    let sol = crate::scheduler::exact::ExactSearch::default().solve(
-                        &p,
-                        &SolveSettings {
-                            time_limit: Duration::from_secs(10),
-                            incumbent: serial.clone(),
-                            node_limit: Some(ho),
-                        },
-                    );
-                    sol.schedule.or(serial)
-                } else {
-                    serial
-                };
                 score[i] += match serial {
                     Some(s) => validate(&p, &s).map_or(i64::MAX / 1024, |e| e.objective),
                     None => i64::MAX / 1024,
@@ -484,82 +461,6 @@ impl Cobos {
                 };
                 d(a).total_cmp(&d(b)).then(a.cmp(&b))
             })
-    }
-}
-
-/// Phases under way are planned at their expected length given how long they have lasted.
-fn conditional_view(problem: &mut Problem, job: &JobState, planning: &TaskSet) {
-    let tick = problem.tick;
-    for (t, rec) in job.tasks().iter().enumerate() {
-        let Status::Running { agent, phase } = rec.status else {
-            continue;
-        };
-        let Some(started) = rec.phase_start[phase.index()] else {
-            continue;
-        };
-        let Some(o) = planning.tasks[t]
-            .options
-            .iter()
-            .position(|o| o.agent == agent)
-        else {
-            continue;
-        };
-        let d = &planning.tasks[t].options[o].duration[phase.index()];
-        let elapsed = job.now() - started;
-        let expect = conditional_mean(d, elapsed);
-        if let Some(ta) = problem.tasks[t]
-            .agents
-            .iter_mut()
-            .find(|a| a.agent == agent)
-        {
-            ta.dur[phase.index()] = crate::scheduler::problem::seconds_to_ticks(expect, tick)
-                .max(ta.dur[phase.index()].min(1));
-        }
-    }
-}
-
-/// E[D | D >= at_least] for a phase drawn as the simulation draws it (rounded, at least 1).
-fn conditional_mean(d: &crate::task::Duration, at_least: f64) -> f64 {
-    if d.is_fixed() {
-        return d.modes[0].mean.max(at_least);
-    }
-    let cdf = |x: f64| -> f64 {
-        d.modes
-            .iter()
-            .map(|m| {
-                m.weight
-                    * if m.std > 0.0 {
-                        crate::task::model::normal_cdf((x - m.mean) / m.std)
-                    } else if x >= m.mean {
-                        1.0
-                    } else {
-                        0.0
-                    }
-            })
-            .sum()
-    };
-    let top = d
-        .modes
-        .iter()
-        .map(|m| m.mean + 8.0 * m.std)
-        .fold(1.0, f64::max)
-        .ceil() as i64
-        + 1;
-    let lo = at_least.ceil().max(1.0) as i64;
-    let (mut mass, mut sum) = (0.0, 0.0);
-    for k in lo..=top.max(lo) {
-        let p = if k == 1 {
-            cdf(1.5)
-        } else {
-            cdf(k as f64 + 0.5) - cdf(k as f64 - 0.5)
-        };
-        mass += p;
-        sum += p * k as f64;
-    }
-    if mass > 1e-12 {
-        sum / mass
-    } else {
-        at_least.max(1.0)
     }
 }
 
