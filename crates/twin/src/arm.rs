@@ -7,8 +7,8 @@ use crate::sim_arm::SimArm;
 use crate::world::Cell;
 use tandem_agents::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, ExternalArm, Gripper, GripperState, GripperStatus,
-    JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionStatus,
-    SpeedScaling, Stop,
+    JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient, MotionAhead,
+    MotionStatus, SpeedScaling, Stop,
 };
 use tandem_agents::robot::limits::LimitUse;
 
@@ -147,6 +147,11 @@ impl SpeedScaling for Mirrored<'_> {
 
     fn speed_scale(&self) -> f64 {
         self.real.speed_scale()
+    }
+
+    /// What the real arm says of its motion: the speed that matters is the real arm's.
+    fn motion_ahead(&self) -> Option<MotionAhead<'_>> {
+        self.real.motion_ahead()
     }
 }
 

@@ -15,6 +15,7 @@ pub mod observer;
 pub mod safety;
 pub mod sim_arm;
 pub mod skills;
+pub mod speed_bound;
 pub mod study;
 pub mod telemetry;
 pub mod worker_cell;

@@ -14,20 +14,23 @@
 //! time and distance at its measured braking deceleration `a`, and `C` the clearance kept at
 //! all times (0.10 m) plus the tracking uncertainty (0.02 m).
 //!
-//! The speed scale `s` plays the robot's motions at `s` times their planned speed. Every link
-//! then moves at most at `s · v_full`, where `v_full` bounds the links' speed at scale 1. The
-//! scale for a separation `d` is the linear law
+//! The speed scale `s` plays the robot's motions at `s` times their planned speed. Every point
+//! of the robot then moves at most at `s · v_plan`, where `v_plan` bounds the fastest point on
+//! what is left of the motion at scale 1 ([`crate::speed_bound`]; `v_full`, the fastest point of
+//! any motion, when the arm does not say what it will do). The scale for a separation `d` is
 //!
 //! ```text
-//! s(d) = clamp((d − S_p(0)) / (S_p(v_full) − S_p(0)), 0, 1)
+//! s(d) = clamp(v_max(d) / v_plan, 0, 1),   S_p(v_max(d)) = d
 //! ```
 //!
-//! which is safe because `S_p` is convex in `v_r`: the chord from `(0, S_p(0))` to
-//! `(v_full, S_p(v_full))` lies above it, so `S_p(s(d) · v_full) ≤ d`. The scale falls no faster
-//! than the braking allows (`a / v_full` per second) and rises at a bounded rate, so a motion
-//! slows and resumes smoothly. A robot that moves faster than `s · v_full` anyway (a servo
-//! overshoot) is judged by its measured speed: when `S_p` of that speed exceeds `d`, the scale
-//! drops at the braking rate at once.
+//! so the robot's fastest point never exceeds the speed whose protective distance is the
+//! separation: a slow motion near the hand keeps its planned speed, a fast one is slowed. The
+//! scale falls no faster than the braking allows (the speed at the current point of the motion
+//! falls at `a`, so at once where the motion is at rest, as at its start) and rises at a
+//! bounded rate, so a motion slows and resumes smoothly. Falling at `a` is fast enough: a hand
+//! that closes in at `v_h` lowers `v_max` by at most `v_h / S_p'(0) < a` per second. A robot
+//! that moves faster than its scale allows anyway (a servo overshoot) is judged by its measured
+//! speed: when `S_p` of that speed exceeds `d`, the scale drops at the braking rate at once.
 //!
 //! Beside the speed, the verdict says when the robot should get out of the way: the paper's
 //! evade branch, for a hand the cell cannot see, and for a hand in the shared storage while the
@@ -45,6 +48,7 @@
 
 use tandem_agents::human::HandState;
 
+use crate::speed_bound::{Part, PlannedSpeed};
 use crate::world::Zone;
 
 /// How the robot keeps clear of the hand.
@@ -106,6 +110,10 @@ impl Default for SafetyParams {
 /// The clearance every tick must keep between a moving robot and the hand (m).
 pub const CLEARANCE: f64 = 0.10;
 
+/// A planned speed below this (m/s) counts as this: it keeps the scale law's division finite
+/// (the scale is 1 wherever this speed is allowed).
+const MIN_PLANNED_SPEED: f64 = 1e-3;
+
 impl SafetyParams {
     /// `S_p` for a robot moving at `robot_speed` m/s.
     pub fn protective_distance(&self, robot_speed: f64) -> f64 {
@@ -118,16 +126,58 @@ impl SafetyParams {
             + self.allowance
     }
 
-    /// The speed scale the separation `d` allows (the linear law of the module docs).
-    pub fn allowed_scale(&self, d: f64) -> f64 {
-        let stop = self.protective_distance(0.0);
-        let full = self.protective_distance(self.full_speed);
-        ((d - stop) / (full - stop)).clamp(0.0, 1.0)
+    /// The fastest speed (m/s) whose protective distance is at most `d`: the inverse of
+    /// [`SafetyParams::protective_distance`], zero inside the protective distance at rest.
+    pub fn max_speed(&self, d: f64) -> f64 {
+        // S_p(v) = v²/2a + (v_h/a + T_r) v + v_h T_r + allowance, a quadratic in v.
+        let a = 1.0 / (2.0 * self.braking);
+        let b = self.hand_speed / self.braking + self.reaction_time;
+        let c = self.protective_distance(0.0) - d;
+        if c >= 0.0 {
+            return 0.0;
+        }
+        // The root in the stable form for c < 0: 2c / (-b - sqrt(b² - 4ac)).
+        (2.0 * c) / (-b - (b * b - 4.0 * a * c).sqrt())
     }
 
-    /// How fast the scale may fall (per second): the braking deceleration at full speed.
-    pub fn scale_fall(&self) -> f64 {
-        self.braking / self.full_speed
+    /// The speed scale the separation `d` allows a motion whose fastest point moves at
+    /// `planned` m/s at scale 1 (the law of the module docs).
+    pub fn allowed_scale(&self, d: f64, planned: f64) -> f64 {
+        let v = self.max_speed(d);
+        if v <= 0.0 {
+            return 0.0;
+        }
+        (v / planned.max(MIN_PLANNED_SPEED)).clamp(0.0, 1.0)
+    }
+
+    /// The speed scale one part of the robot allows: the part at `d` from the hand, its
+    /// points moving at most at `part` m/s at scale 1 while the robot's fastest moves at
+    /// `fastest`. The whole robot stops together, over the fastest point's braking time, so
+    /// the hand closes in over that time whatever the part's own speed; the part itself only
+    /// travels its own reaction and braking distance:
+    ///
+    /// ```text
+    /// v_h (T_r + s·v_f/a) + s·v_p T_r + (s·v_p)(s·v_f)/2a + C ≤ d
+    /// ```
+    ///
+    /// which is [`SafetyParams::protective_distance`] of `s·v_f` when the part is the fastest.
+    pub fn part_scale(&self, d: f64, part: f64, fastest: f64) -> f64 {
+        let vf = fastest.max(part).max(MIN_PLANNED_SPEED);
+        let vp = part.max(0.0);
+        let a = vp * vf / (2.0 * self.braking);
+        let b = self.hand_speed * vf / self.braking + vp * self.reaction_time;
+        let c = self.protective_distance(0.0) - d;
+        if c >= 0.0 {
+            return 0.0;
+        }
+        // The positive root of a s² + b s + c, in the form that holds for a = 0 too.
+        ((2.0 * -c) / (b + (b * b - 4.0 * a * c).sqrt())).clamp(0.0, 1.0)
+    }
+
+    /// How fast the scale may fall (per second) where the motion's fastest point moves at
+    /// `now` m/s at scale 1: that point's speed then falls at the braking deceleration.
+    pub fn scale_fall(&self, now: f64) -> f64 {
+        self.braking / now.max(MIN_PLANNED_SPEED)
     }
 }
 
@@ -164,6 +214,12 @@ pub struct Sensed<'a> {
     pub separation: Option<f64>,
     /// The fastest point of the robot (m/s), measured.
     pub robot_speed: f64,
+    /// The fastest point at scale 1, now and on the rest of the motion, when the arm says
+    /// what it will do ([`crate::speed_bound`]); `None` assumes `full_speed` for both.
+    pub planned: Option<PlannedSpeed>,
+    /// Each part of the robot with its own distance to the hand and speed bound (empty: the
+    /// whole robot is judged at `separation` by its fastest point).
+    pub parts: &'a [Part],
     /// The fastest link body's centre of mass (m/s): the speed [`SafetyMode::Evade`] was
     /// tuned on, kept so that its episodes stay as they were.
     pub link_speed: f64,
@@ -205,15 +261,24 @@ impl Monitor {
     fn update_scale(&mut self, now: f64, dt: f64, seen: &Sensed<'_>) -> Verdict {
         let p = &self.params;
         let protective = p.protective_distance(seen.robot_speed);
+        let (speed_now, ahead) = seen
+            .planned
+            .as_ref()
+            .map_or((p.full_speed, p.full_speed), |s| (s.now, s.ahead));
         // An unknown hand may be anywhere: a protective stop until it is seen again.
         let target = match (seen.hand, seen.separation) {
             (HandState::Unknown(_), _) => 0.0,
             (HandState::Known(_), Some(d)) if d < protective => 0.0,
-            (HandState::Known(_), Some(d)) => p.allowed_scale(d),
+            (HandState::Known(_), Some(d)) if seen.parts.is_empty() => p.allowed_scale(d, ahead),
+            (HandState::Known(_), Some(_)) => seen
+                .parts
+                .iter()
+                .map(|part| p.part_scale(part.distance, part.speed, ahead))
+                .fold(1.0, f64::min),
             (HandState::Known(_), None) | (HandState::Gone, _) => 1.0,
         };
         self.scale = if target < self.scale {
-            (self.scale - p.scale_fall() * dt).max(target)
+            (self.scale - p.scale_fall(speed_now) * dt).max(target)
         } else {
             (self.scale + p.scale_rise * dt).min(target)
         };
@@ -293,6 +358,8 @@ mod tests {
             hand,
             separation: d,
             robot_speed: v,
+            planned: None,
+            parts: &[],
             link_speed: v,
             shared,
             needs_shared: true,
@@ -349,19 +416,105 @@ mod tests {
     }
 
     #[test]
-    fn the_linear_scale_law_keeps_every_allowed_speed_inside_its_protective_distance() {
+    fn the_scale_law_keeps_every_allowed_speed_inside_its_protective_distance() {
         let p = scaled();
-        for i in 0..=1000 {
-            let d = i as f64 * 0.002;
-            let v = p.allowed_scale(d) * p.full_speed;
+        for planned in [0.01, 0.05, 0.2, 0.5, 1.0, 1.5] {
+            for i in 0..=1000 {
+                let d = i as f64 * 0.002;
+                let v = p.allowed_scale(d, planned) * planned;
+                assert!(
+                    p.protective_distance(v) <= d + 1e-12 || v == 0.0,
+                    "at {d} m the law allows {v} m/s, whose S_p is {}",
+                    p.protective_distance(v)
+                );
+            }
+        }
+        let stop = p.protective_distance(0.0);
+        assert_eq!(p.allowed_scale(stop, 1.0), 0.0);
+        assert_eq!(
+            p.allowed_scale(stop, 0.01),
+            0.0,
+            "no speed at all at rest's distance"
+        );
+        assert!(
+            (p.allowed_scale(p.protective_distance(p.full_speed), p.full_speed) - 1.0).abs() < 1e-9
+        );
+        for v in [0.0, 0.1, 0.5, 1.0, 2.0] {
             assert!(
-                p.protective_distance(v) <= d + 1e-12 || v == 0.0,
-                "at {d} m the law allows {v} m/s, whose S_p is {}",
-                p.protective_distance(v)
+                (p.max_speed(p.protective_distance(v)) - v).abs() < 1e-9,
+                "{v}"
             );
         }
-        assert_eq!(p.allowed_scale(p.protective_distance(0.0)), 0.0);
-        assert_eq!(p.allowed_scale(p.protective_distance(p.full_speed)), 1.0);
+    }
+
+    #[test]
+    fn each_part_is_judged_by_its_own_distance_and_speed_and_the_robots_stopping_time() {
+        let p = scaled();
+        for (d, v) in [(0.3, 0.05), (0.5, 0.4), (0.9, 1.0), (1.2, 1.5)] {
+            let whole = p.allowed_scale(d, v);
+            assert!((p.part_scale(d, v, v) - whole).abs() < 1e-9, "{d} {v}");
+        }
+        // A part at rest (the base) near the hand still limits the robot: the hand closes in
+        // while the rest of the robot brakes.
+        let stop = p.protective_distance(0.0);
+        let base = p.part_scale(stop + 0.05, 0.0, 1.0);
+        assert!(
+            (base - 0.05 * p.braking / p.hand_speed).abs() < 1e-9,
+            "{base}"
+        );
+        assert_eq!(p.part_scale(stop, 0.0, 1.0), 0.0);
+        // Every allowed scale keeps the part's inequality.
+        for i in 0..=500 {
+            let d = i as f64 * 0.004;
+            for (vp, vf) in [(0.0, 0.5), (0.1, 1.0), (0.7, 0.7), (0.3, 1.5)] {
+                let s = p.part_scale(d, vp, vf);
+                let need = p.hand_speed * (p.reaction_time + s * vf / p.braking)
+                    + s * vp * p.reaction_time
+                    + s * vp * s * vf / (2.0 * p.braking)
+                    + p.allowance;
+                assert!(need <= d + 1e-9 || s == 0.0, "d {d} vp {vp} vf {vf} s {s}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_slow_motion_near_the_hand_keeps_its_speed_and_a_fast_one_is_slowed() {
+        let p = scaled();
+        // 5 mm beyond the protective distance at 5 cm/s.
+        let d = p.protective_distance(0.05) + 0.005;
+        assert_eq!(p.allowed_scale(d, 0.05), 1.0);
+        let fast = p.allowed_scale(d, 1.0);
+        assert!(fast > 0.0 && fast < 0.1, "{fast}");
+        // The monitor: the arm says its motion goes no faster than 5 cm/s.
+        let zone = shared();
+        let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
+        let mut m = Monitor::new(p.clone());
+        let slow = Sensed {
+            planned: Some(PlannedSpeed {
+                now: 0.05,
+                ahead: 0.05,
+                parts: Vec::new(),
+            }),
+            ..seen(&hand, &zone, Some(d), 0.05)
+        };
+        for k in 0..100 {
+            assert_eq!(m.update(k as f64 * 0.001, 0.001, &slow).scale, 1.0);
+        }
+        // The same separation for a motion that will reach 1 m/s: the scale falls to its law.
+        let quick = Sensed {
+            planned: Some(PlannedSpeed {
+                now: 0.0,
+                ahead: 1.0,
+                parts: Vec::new(),
+            }),
+            ..seen(&hand, &zone, Some(d), 0.0)
+        };
+        let v = m.update(0.1, 0.001, &quick);
+        assert!(
+            (v.scale - fast).abs() < 1e-12,
+            "at rest on its path the scale drops at once: {}",
+            v.scale
+        );
     }
 
     #[test]
@@ -375,7 +528,7 @@ mod tests {
         // step a tick, to zero.
         let stop = p.protective_distance(0.0);
         let first = m.update(0.0, dt, &seen(&far, &zone, Some(stop), 0.0));
-        assert!((first.scale - (1.0 - p.scale_fall() * dt)).abs() < 1e-12);
+        assert!((first.scale - (1.0 - p.scale_fall(p.full_speed) * dt)).abs() < 1e-12);
         let mut t = dt;
         while m.scale() > 0.0 {
             m.update(t, dt, &seen(&far, &zone, Some(stop), 0.0));
@@ -406,7 +559,7 @@ mod tests {
         let hand = HandState::Known(Pose::translation(0.9, -0.6, 0.3));
         let mut m = Monitor::new(p.clone());
         // At 0.5 m the law allows some speed, but not the measured 1.5 m/s.
-        assert!(p.allowed_scale(0.5) > 0.0);
+        assert!(p.allowed_scale(0.5, p.full_speed) > 0.0);
         assert!(p.protective_distance(1.5) > 0.5);
         let v = m.update(0.0, 0.001, &seen(&hand, &zone, Some(0.5), 1.5));
         assert!(v.scale < 1.0);

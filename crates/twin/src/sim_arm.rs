@@ -12,7 +12,7 @@ use rapier3d::prelude::{RigidBodyHandle, Vector as Vec3};
 use tandem_agents::robot::driver::{
     ArmMonitor, ArmStatus, DriverError, Fault, Gripper, GripperCommand, GripperState,
     GripperStatus, JointSample, JointStateSensor, JointTrajectory, JointTrajectoryClient,
-    MotionStatus, SpeedScaling, Stop,
+    MotionAhead, MotionStatus, SpeedScaling, Stop,
 };
 use tandem_agents::robot::limits::{LimitUse, Quantity, SIM_START_TOLERANCE};
 use tandem_agents::robot::panda::{self, DOF, LIMITS};
@@ -60,6 +60,10 @@ pub struct SimArm {
     pub saturated_cycles: u64,
     /// The speed and separation monitor's scale on the trajectory's speed.
     scale: f64,
+    /// Counts the trajectories followed (see [`MotionAhead::Trajectory`]).
+    generation: u64,
+    /// Servoing to measured states ([`SimArm::track`]): what comes next is not known here.
+    tracking: bool,
 }
 
 impl SimArm {
@@ -123,6 +127,8 @@ impl SimArm {
             gravity: [0.0; DOF],
             saturated_cycles: 0,
             scale: 1.0,
+            generation: 0,
+            tracking: false,
         };
         arm.sense(cell);
         Ok(arm)
@@ -137,6 +143,7 @@ impl SimArm {
     pub fn track(&mut self, q: [f64; DOF], dq: [f64; DOF]) {
         if self.fault.is_none() {
             self.trajectory = None;
+            self.tracking = true;
             self.target = (q, dq);
         }
     }
@@ -370,6 +377,22 @@ impl SpeedScaling for SimArm {
     fn speed_scale(&self) -> f64 {
         self.scale
     }
+
+    fn motion_ahead(&self) -> Option<MotionAhead<'_>> {
+        if self.tracking {
+            return None;
+        }
+        let Some((trajectory, t)) = self.trajectory.as_ref() else {
+            return Some(MotionAhead::Holding);
+        };
+        let last = trajectory.q.len().saturating_sub(1);
+        let index = ((t / trajectory.dt).floor().max(0.0) as usize).min(last);
+        Some(MotionAhead::Trajectory {
+            trajectory,
+            index,
+            generation: self.generation,
+        })
+    }
 }
 
 impl JointStateSensor for SimArm {
@@ -414,6 +437,8 @@ impl JointTrajectoryClient for SimArm {
         }
         let duration = trajectory.duration();
         self.trajectory = Some((trajectory, 0.0));
+        self.generation += 1;
+        self.tracking = false;
         self.motion = MotionStatus::Moving {
             elapsed: 0.0,
             duration,

@@ -324,6 +324,27 @@ pub trait ArmMonitor {
 pub trait SpeedScaling {
     fn set_speed_scale(&mut self, scale: f64);
     fn speed_scale(&self) -> f64;
+    /// What the arm will do at scale 1, so that the monitor can bound the speed it will
+    /// reach. `None` (the default) when the arm does not say: the monitor then assumes the
+    /// fastest speed of any motion.
+    fn motion_ahead(&self) -> Option<MotionAhead<'_>> {
+        None
+    }
+}
+
+/// What an arm will do from now on, as [`SpeedScaling::motion_ahead`] tells it.
+#[derive(Clone, Copy, Debug)]
+pub enum MotionAhead<'a> {
+    /// Holding a fixed position: nothing is planned to move (a residual velocity is braked).
+    Holding,
+    /// Playing `trajectory`, at or after its sample `index`.
+    Trajectory {
+        trajectory: &'a JointTrajectory,
+        index: usize,
+        /// Changes with every trajectory the arm is given, so that a bound computed for one
+        /// trajectory is never used for another.
+        generation: u64,
+    },
 }
 
 /// Everything the behavior tree and the safety monitor need of an arm.

@@ -297,8 +297,9 @@ pub struct IkSolution {
 ///
 /// `k` keeps joint state inside the chain, so FK and IK take `&mut self`: one `Arm` per thread.
 pub struct Arm {
-    // Kept so the chain's nodes (and the fingers' mimic links) stay alive with the arm.
-    _chain: k::Chain<f64>,
+    // The whole tree: it keeps the nodes (and the fingers' mimic links) alive with the arm,
+    // and it finds the path link that carries an off-path link.
+    chain: k::Chain<f64>,
     /// From the URDF root to the TCP: `k`'s Jacobian mixes world-frame joint transforms with
     /// the chain's end transform, which agree only when the serial chain starts at the root.
     serial: k::SerialChain<f64>,
@@ -365,7 +366,7 @@ impl Arm {
             })
             .collect();
         Ok(Self {
-            _chain: chain,
+            chain,
             serial,
             base_in_world,
             flange,
@@ -444,6 +445,38 @@ impl Arm {
             flange: inv * world(&self.flange),
             tcp: inv * world(&self.tcp),
         }
+    }
+
+    /// The base-frame pose of every link on the base-to-TCP path at `q` (no limit check),
+    /// named as in the URDF: what a bound on the links' speeds along a trajectory needs.
+    pub fn link_frames(&mut self, q: &[f64]) -> Result<Vec<(String, Pose)>> {
+        self.check_q(q)?;
+        self.serial.set_joint_positions_unchecked(q);
+        self.serial.update_transforms();
+        let inv = self.base_in_world.inverse();
+        Ok(self
+            .serial
+            .iter()
+            .filter_map(|n| {
+                let name = n.link().as_ref()?.name.clone();
+                Some((name, inv * n.world_transform()?))
+            })
+            .collect())
+    }
+
+    /// The link on the base-to-TCP path that carries `link`: the link itself if it is on the
+    /// path, else its nearest ancestor there (a finger is carried by the hand). `None` for a
+    /// link the model does not have or one off every path to the TCP.
+    pub fn carrier(&self, link: &str) -> Option<String> {
+        let on_path: Vec<String> = self
+            .serial
+            .iter()
+            .filter_map(|n| Some(n.link().as_ref()?.name.clone()))
+            .collect();
+        let node = self.chain.find_link(link)?;
+        node.iter_ancestors()
+            .filter_map(|n| Some(n.link().as_ref()?.name.clone()))
+            .find(|name| on_path.contains(name))
     }
 
     /// Joint positions that put the TCP at `target` (base frame), within the joint limits.

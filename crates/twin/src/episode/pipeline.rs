@@ -27,8 +27,8 @@ use rand_chacha::ChaCha8Rng;
 use tandem_agents::bt::{Blackboard, RobotTree};
 use tandem_agents::human::HandState;
 use tandem_agents::human::synthetic::{RobotSeen, SyntheticWorker};
-use tandem_agents::robot::driver::{DriverError, MotionStatus};
-use tandem_agents::robot::kinematics::RobotModel;
+use tandem_agents::robot::driver::{DriverError, GripperStatus, MotionStatus};
+use tandem_agents::robot::kinematics::{self, RobotModel};
 use tandem_agents::robot::panda;
 use tandem_core::executive::job::Status;
 use tandem_core::executive::{Cobos, CobosConfig, Event, Executive, Timed, journal};
@@ -42,6 +42,7 @@ use crate::live_worker::LiveWorker;
 use crate::observer::Observer;
 use crate::safety;
 use crate::skills::{RobotSkills, Scene};
+use crate::speed_bound::{Part, PlannedSpeed, SpeedBound};
 use crate::telemetry::{ExecutiveView, Telemetry, TickView};
 use crate::world::cell::{ASSEMBLY_AREA, SHARED_STORAGE};
 use crate::world::{Cell, CellLayout, Zone, convert};
@@ -76,6 +77,8 @@ struct Episode<'a, A: CellArm> {
     executive: Executive,
     journal: Option<journal::JournalWriter>,
     monitor: safety::Monitor,
+    /// The robot's speed on what is left of its motion, for the monitor (`None`: unknown).
+    speed_bound: Option<SpeedBound>,
     people: People<'a>,
     /// The assembly area and the shared storage, as the layout names them.
     area: Zone,
@@ -207,6 +210,8 @@ impl<'a, A: CellArm> Episode<'a, A> {
         };
         let live = human_agent.filter(|_| live_human).map(LiveWorker::new);
         let arm = make_arm(&mut cell, config.skills.home)?;
+        // Built with the hand open, so the fingers' reach is their largest.
+        let speed_bound = SpeedBound::new(&cell, kinematics::Arm::panda());
         let skills = RobotSkills::new(
             arm,
             set.blocks.clone(),
@@ -244,6 +249,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
             executive,
             journal,
             monitor: safety::Monitor::new(config.safety.clone()),
+            speed_bound,
             people: People {
                 hand,
                 worker,
@@ -473,6 +479,15 @@ impl<'a, A: CellArm> Episode<'a, A> {
         };
         let dt = self.config.dt;
         let robot_speed = self.cell.robot_speed();
+        let gripper_moving = self.skills.arm.gripper().status == GripperStatus::Moving;
+        let planned = self
+            .speed_bound
+            .as_mut()
+            .and_then(|b| b.planned(self.skills.arm.motion_ahead(), gripper_moving));
+        let parts = match (&self.speed_bound, &planned) {
+            (Some(bound), Some(planned)) => self.judged_parts(bound, planned),
+            _ => Vec::new(),
+        };
         // The evade mode evades for a hand anywhere in the shared storage, as it always has.
         let needs_shared =
             self.monitor.params.mode == safety::SafetyMode::Evade || self.needs_shared();
@@ -483,6 +498,8 @@ impl<'a, A: CellArm> Episode<'a, A> {
                 hand: state,
                 separation: hand.separation,
                 robot_speed,
+                planned,
+                parts: &parts,
                 link_speed: self.cell.link_speed(),
                 shared: &self.shared,
                 needs_shared,
@@ -540,6 +557,34 @@ impl<'a, A: CellArm> Episode<'a, A> {
             }
             self.walked_in = inside;
         }
+    }
+
+    /// Each part of the robot with its distance to the hand and its speed bound, for the
+    /// monitor. Distances start as the boxes' gaps (lower bounds, so the scale they allow is
+    /// never too high); the parts are then made exact in the order of the scale they allow,
+    /// until no part left could allow less than the exact ones: those set the scale.
+    fn judged_parts(&self, bound: &SpeedBound, planned: &PlannedSpeed) -> Vec<Part> {
+        let Some(gaps) = self.cell.collider_gaps() else {
+            return Vec::new();
+        };
+        let mut parts = bound.parts(planned, &gaps);
+        let params = &self.monitor.params;
+        let law = |p: &Part| params.part_scale(p.distance, p.speed, planned.ahead);
+        let mut order: Vec<(f64, usize)> = parts.iter().map(law).zip(0..).collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut exact = f64::INFINITY;
+        for (lower, i) in order {
+            if lower >= exact || lower >= 1.0 {
+                break;
+            }
+            let d = bound
+                .colliders_of(i)
+                .map(|c| self.cell.collider_distance(c))
+                .fold(f64::INFINITY, f64::min);
+            parts[i].distance = d;
+            exact = exact.min(law(&parts[i]));
+        }
+        parts
     }
 
     /// Whether the robot's current task takes its brick from the shared storage and has not

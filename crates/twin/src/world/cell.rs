@@ -8,7 +8,7 @@
 use rapier3d::prelude::*;
 
 use super::convert::{self, vec_to_physics};
-use super::hand::{HandBody, Separation, separation};
+use super::hand::{HandBody, Separation, collider_distance, collider_gaps, separation};
 use super::robot::{BLOCK_GROUP, HAND_GROUP, ROBOT_GROUP, RobotBody, RobotBodyError, STATIC_GROUP};
 use tandem_agents::robot::kinematics::RobotModel;
 use tandem_core::task::{Block, BlockShape, TaskSet};
@@ -344,6 +344,25 @@ impl Cell {
     /// The closest approach of the hand to the robot, if a hand is in the cell.
     pub fn hand_separation(&self) -> Option<Separation> {
         separation(&self.physics, self.hand.as_ref()?, &self.robot)
+    }
+
+    /// A lower bound of each robot collider's distance to the hand (their boxes' gap), in
+    /// `robot.colliders`' order; `None` without a hand.
+    pub fn collider_gaps(&self) -> Option<Vec<f64>> {
+        Some(collider_gaps(
+            &self.physics,
+            self.hand.as_ref()?,
+            &self.robot,
+        ))
+    }
+
+    /// The exact distance of the robot's collider number `index` to the hand (infinite
+    /// without a hand).
+    pub fn collider_distance(&self, index: usize) -> f64 {
+        match &self.hand {
+            Some(hand) => collider_distance(&self.physics, hand, &self.robot, index),
+            None => f64::INFINITY,
+        }
     }
 
     /// The pose of a block's bottom centre in the table frame, and whether it is at rest.

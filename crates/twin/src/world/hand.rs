@@ -151,6 +151,63 @@ pub fn separation(
     })
 }
 
+/// For each of the robot's colliders (in `robot.colliders`' order), a lower bound of its
+/// distance to the hand: the gap between their bounding boxes. Cheap; [`collider_distance`]
+/// gives the exact one where it matters.
+pub fn collider_gaps(physics: &PhysicsWorld, hand: &HandBody, robot: &RobotBody) -> Vec<f64> {
+    let colliders = &physics.colliders;
+    let hand_boxes: Vec<parry3d::bounding_volume::Aabb> = hand
+        .colliders
+        .iter()
+        .filter_map(|h| colliders.get(*h))
+        .map(|c| c.compute_aabb())
+        .collect();
+    robot
+        .colliders
+        .iter()
+        .map(|(_, handle)| {
+            // A collider that has gone is no part of the robot to keep clear of.
+            let Some(rc) = colliders.get(*handle) else {
+                return f64::INFINITY;
+            };
+            let raabb = rc.compute_aabb();
+            hand_boxes
+                .iter()
+                .map(|h| aabb_gap(h, &raabb))
+                .fold(f32::INFINITY, f32::min) as f64
+        })
+        .collect()
+}
+
+/// The exact distance (parry's) between the hand and the robot's collider number `index`
+/// (in `robot.colliders`' order); a pair parry cannot measure counts by its boxes' gap, a
+/// lower bound.
+pub fn collider_distance(
+    physics: &PhysicsWorld,
+    hand: &HandBody,
+    robot: &RobotBody,
+    index: usize,
+) -> f64 {
+    let colliders = &physics.colliders;
+    let Some(rc) = robot
+        .colliders
+        .get(index)
+        .and_then(|(_, h)| colliders.get(*h))
+    else {
+        return f64::INFINITY;
+    };
+    hand.colliders
+        .iter()
+        .filter_map(|h| colliders.get(*h))
+        .map(|hc| {
+            match parry3d::query::distance(hc.position(), hc.shape(), rc.position(), rc.shape()) {
+                Ok(d) => d.distance,
+                Err(_) => aabb_gap(&hc.compute_aabb(), &rc.compute_aabb()),
+            }
+        })
+        .fold(f32::INFINITY, f32::min) as f64
+}
+
 /// A lower bound of the distance between two boxes: the length of their gap on each axis.
 fn aabb_gap(a: &parry3d::bounding_volume::Aabb, b: &parry3d::bounding_volume::Aabb) -> f32 {
     let gap = (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO);

@@ -1,0 +1,272 @@
+//! How fast the robot will move, at speed scale 1, on what is left of its motion: the speed
+//! that speed and separation monitoring ([`crate::safety`]) scales against.
+//!
+//! ISO/TS 15066 sizes the protective distance by the robot's own speed. A bound that holds for
+//! every motion (the fastest point of the fastest motion) makes a slow motion, a grasp or a
+//! placing, crawl near the worker as if it were a fast one. So the bound here is per motion and
+//! per part of the robot (each link of the arm's kinematic path with the colliders it carries).
+//! A rigid body's velocity is affine in position, so the fastest point of a box it carries is
+//! one of the box's corners: the bound of a part is the fastest corner of its colliders' boxes,
+//! moved by the arm's kinematics along the trajectory's samples. The bound is taken over the
+//! whole rest of the trajectory, so a motion that speeds up later is judged by its fastest part
+//! from the start.
+
+use std::collections::HashMap;
+
+use k::nalgebra::Point3;
+use tandem_agents::robot::driver::{JointTrajectory, MotionAhead};
+use tandem_agents::robot::kinematics::{self, Pose};
+use tandem_agents::robot::panda::{self, DOF};
+
+use crate::world::Cell;
+
+/// The trajectory's samples are bounded every `STRIDE_S` seconds of planned time. A
+/// minimum-jerk motion's speed changes by well under 1 % in that time; [`MARGIN`] covers it.
+const STRIDE_S: f64 = 0.005;
+/// Covers the speed between bounded samples and the finite difference's error.
+const MARGIN: f64 = 1.05;
+/// The step of the finite difference that gives a frame's velocity (s of planned time).
+const STEP_S: f64 = 1e-4;
+
+/// The robot's speed now and on the rest of its motion, at speed scale 1 (m/s).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedSpeed {
+    /// The fastest point at the arm's place on its trajectory.
+    pub now: f64,
+    /// The fastest point from here to the trajectory's end.
+    pub ahead: f64,
+    /// The fastest point of each part (see [`SpeedBound::parts`]) from here to the end.
+    pub parts: Vec<f64>,
+}
+
+/// One part of the robot as the monitor judges it: its distance to the hand (a lower bound)
+/// and the fastest its points will move on the rest of the motion at scale 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Part {
+    pub distance: f64,
+    pub speed: f64,
+}
+
+/// Bounds the speed of every robot collider along the trajectories the arm plays.
+pub struct SpeedBound {
+    kin: kinematics::Arm,
+    /// The parts: each link on the base-to-TCP path that carries colliders.
+    parts: Vec<String>,
+    /// The corners of the boxes of the colliders each part carries, in the part's frame.
+    /// A rigid body's velocity is affine in position, so its fastest point on a box is a
+    /// corner; the fingers' boxes, open, span every place the fingers slide to.
+    corners: Vec<Vec<Point3<f64>>>,
+    /// Whether a part carries a finger, which slides on it at the gripper's speed.
+    fingers: Vec<bool>,
+    /// The part of each robot collider, in the cell's order.
+    collider_part: Vec<usize>,
+    cache: Option<Profile>,
+}
+
+/// The bounds of one trajectory, every `stride` samples: the fastest point there, and the
+/// fastest point of the robot and of each part from there to the end.
+struct Profile {
+    generation: u64,
+    stride: usize,
+    now: Vec<f64>,
+    ahead: Vec<f64>,
+    parts_ahead: Vec<Vec<f64>>,
+}
+
+impl SpeedBound {
+    /// Reads the reach of every robot collider from `cell`, for the arm of `kin`. A collider
+    /// on a link that `kin`'s path does not carry makes the bound unknown (`None`).
+    pub fn new(cell: &Cell, kin: kinematics::Arm) -> Option<SpeedBound> {
+        let mut parts: Vec<String> = Vec::new();
+        let mut corners: Vec<Vec<Point3<f64>>> = Vec::new();
+        let mut fingers: Vec<bool> = Vec::new();
+        let mut collider_part = Vec::new();
+        for (link, handle) in &cell.robot.colliders {
+            let carrier = kin.carrier(link)?;
+            let frame = cell.robot.link_pose(&carrier, &cell.physics).ok()?;
+            let collider = cell.physics.colliders.get(*handle)?;
+            let pose = collider.position();
+            let i = match parts.iter().position(|p| *p == carrier) {
+                Some(i) => i,
+                None => {
+                    parts.push(carrier.clone());
+                    corners.push(Vec::new());
+                    fingers.push(false);
+                    parts.len() - 1
+                }
+            };
+            for v in collider.shape().compute_local_aabb().vertices() {
+                let p = frame.inverse_transform_point(pose.transform_point(v));
+                corners[i].push(Point3::new(p.x as f64, p.y as f64, p.z as f64));
+            }
+            fingers[i] |= carrier != *link;
+            collider_part.push(i);
+        }
+        Some(SpeedBound {
+            kin,
+            parts,
+            corners,
+            fingers,
+            collider_part,
+            cache: None,
+        })
+    }
+
+    /// The speed bound for what the arm says it will do; `gripper_moving` adds the fingers' own
+    /// travel. `None` when the arm does not say, or the kinematics cannot follow its trajectory.
+    pub fn planned(
+        &mut self,
+        ahead: Option<MotionAhead<'_>>,
+        gripper_moving: bool,
+    ) -> Option<PlannedSpeed> {
+        let finger_speed = if gripper_moving {
+            panda::FINGER_SPEED / 2.0
+        } else {
+            0.0
+        };
+        let carries_finger = self.fingers.clone();
+        let slide = |i: usize| {
+            if carries_finger[i] { finger_speed } else { 0.0 }
+        };
+        let (trajectory, index, generation) = match ahead? {
+            MotionAhead::Holding => {
+                let parts: Vec<f64> = (0..self.parts.len()).map(slide).collect();
+                let fastest = parts.iter().copied().fold(0.0, f64::max);
+                return Some(PlannedSpeed {
+                    now: fastest,
+                    ahead: fastest,
+                    parts,
+                });
+            }
+            MotionAhead::Trajectory {
+                trajectory,
+                index,
+                generation,
+            } => (trajectory, index, generation),
+        };
+        if self
+            .cache
+            .as_ref()
+            .is_none_or(|p| p.generation != generation)
+        {
+            let profile = self.profile(trajectory, generation)?;
+            self.cache = Some(profile);
+        }
+        let p = self.cache.as_ref()?;
+        let k = (index / p.stride).min(p.now.len() - 1);
+        let fingers = if self.fingers.iter().any(|f| *f) {
+            finger_speed
+        } else {
+            0.0
+        };
+        Some(PlannedSpeed {
+            now: MARGIN * p.now[k] + fingers,
+            ahead: MARGIN * p.ahead[k] + fingers,
+            parts: p.parts_ahead[k]
+                .iter()
+                .enumerate()
+                .map(|(i, v)| MARGIN * v + slide(i))
+                .collect(),
+        })
+    }
+
+    /// The robot's colliders (their numbers in the cell's order) that part `part` carries.
+    pub fn colliders_of(&self, part: usize) -> impl Iterator<Item = usize> + '_ {
+        self.collider_part
+            .iter()
+            .enumerate()
+            .filter(move |(_, p)| **p == part)
+            .map(|(c, _)| c)
+    }
+
+    /// Each part's distance to the hand (the nearest of its colliders, from `distances` in
+    /// the cell's collider order) and its speed bound from `planned`.
+    pub fn parts(&self, planned: &PlannedSpeed, distances: &[f64]) -> Vec<Part> {
+        let mut parts: Vec<Part> = planned
+            .parts
+            .iter()
+            .map(|&speed| Part {
+                distance: f64::INFINITY,
+                speed,
+            })
+            .collect();
+        for (c, d) in distances.iter().enumerate() {
+            if let Some(part) = self.collider_part.get(c).and_then(|&i| parts.get_mut(i)) {
+                part.distance = part.distance.min(*d);
+            }
+        }
+        parts
+    }
+
+    fn profile(&mut self, trajectory: &JointTrajectory, generation: u64) -> Option<Profile> {
+        let n = trajectory.q.len();
+        if n == 0 || trajectory.dq.len() != n {
+            return None;
+        }
+        let stride = ((STRIDE_S / trajectory.dt).floor() as usize).max(1);
+        let mut samples: Vec<Vec<f64>> = Vec::with_capacity(n / stride + 2);
+        let mut k = 0;
+        loop {
+            // Between bounded samples the speed moves little; the last sample is bounded too.
+            samples.push(self.sample_bound(&trajectory.q[k], &trajectory.dq[k])?);
+            if k == n - 1 {
+                break;
+            }
+            k = (k + stride).min(n - 1);
+        }
+        // Block b covers samples b·stride up to the next bounded sample: its bound is the
+        // larger of its two ends, part by part.
+        let last = samples.len() - 1;
+        let mut parts_ahead: Vec<Vec<f64>> = (0..samples.len())
+            .map(|b| {
+                let next = &samples[(b + 1).min(last)];
+                samples[b]
+                    .iter()
+                    .zip(next)
+                    .map(|(a, c)| a.max(*c))
+                    .collect()
+            })
+            .collect();
+        let fastest = |v: &Vec<f64>| v.iter().copied().fold(0.0, f64::max);
+        let now: Vec<f64> = parts_ahead.iter().map(fastest).collect();
+        for b in (0..last).rev() {
+            let (head, tail) = parts_ahead.split_at_mut(b + 1);
+            for (a, c) in head[b].iter_mut().zip(&tail[0]) {
+                *a = a.max(*c);
+            }
+        }
+        let ahead = parts_ahead.iter().map(fastest).collect();
+        Some(Profile {
+            generation,
+            stride,
+            now,
+            ahead,
+            parts_ahead,
+        })
+    }
+
+    /// The fastest point of each part at `q` moving at `dq` (m/s).
+    fn sample_bound(&mut self, q: &[f64; DOF], dq: &[f64; DOF]) -> Option<Vec<f64>> {
+        let here = self.kin.link_frames(q).ok()?;
+        let next_q: Vec<f64> = q.iter().zip(dq).map(|(q, v)| q + v * STEP_S).collect();
+        let next = self.kin.link_frames(&next_q).ok()?;
+        let frames: HashMap<&str, (&Pose, &Pose)> = here
+            .iter()
+            .zip(&next)
+            .map(|((name, a), (_, b))| (name.as_str(), (a, b)))
+            .collect();
+        self.parts
+            .iter()
+            .zip(&self.corners)
+            .map(|(link, corners)| {
+                let (a, b) = frames.get(link.as_str())?;
+                Some(
+                    corners
+                        .iter()
+                        .map(|c| (b.transform_point(c) - a.transform_point(c)).norm() / STEP_S)
+                        .fold(0.0, f64::max),
+                )
+            })
+            .collect()
+    }
+}
