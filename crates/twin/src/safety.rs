@@ -24,9 +24,13 @@
 //! ```
 //!
 //! so the robot's fastest point never exceeds the speed whose protective distance is the
-//! separation: a slow motion near the hand keeps its planned speed, a fast one is slowed. The
-//! scale falls no faster than the braking allows (the speed at the current point of the motion
-//! falls at `a`, so at once where the motion is at rest, as at its start) and rises at a
+//! separation: a slow motion near the hand keeps its planned speed, a fast one is slowed. When
+//! the arm says what it will do, each part of the robot is judged by its own distance and its
+//! own bound instead ([`SafetyParams::part_scale`]: the whole robot still stops together), and
+//! the scale is the smallest that any part allows.
+//!
+//! The scale falls no faster than the braking allows (the speed at the current point of the
+//! motion falls at `a`, so at once where the motion is at rest, as at its start) and rises at a
 //! bounded rate, so a motion slows and resumes smoothly. Falling at `a` is fast enough: a hand
 //! that closes in at `v_h` lowers `v_max` by at most `v_h / S_p'(0) < a` per second. A robot
 //! that moves faster than its scale allows anyway (a servo overshoot) is judged by its measured

@@ -74,8 +74,8 @@ struct Profile {
 }
 
 impl SpeedBound {
-    /// Reads the reach of every robot collider from `cell`, for the arm of `kin`. A collider
-    /// on a link that `kin`'s path does not carry makes the bound unknown (`None`).
+    /// Reads the box corners of every robot collider from `cell`, for the arm of `kin`. A
+    /// collider on a link that `kin`'s path does not carry makes the bound unknown (`None`).
     pub fn new(cell: &Cell, kin: kinematics::Arm) -> Option<SpeedBound> {
         let mut parts: Vec<String> = Vec::new();
         let mut corners: Vec<Vec<Point3<f64>>> = Vec::new();
@@ -268,5 +268,86 @@ impl SpeedBound {
                 )
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim_arm::SimArm;
+    use crate::world::CellLayout;
+    use tandem_agents::robot::kinematics::RobotModel;
+
+    fn cell_at(q: [f64; DOF]) -> Cell {
+        let set = tandem_core::task::load(&crate::repo_root().join("tasks/wall.toml"))
+            .expect("wall loads");
+        let mut cell =
+            Cell::new(&RobotModel::panda(), &set, CellLayout::default(), 0.001).expect("a cell");
+        SimArm::new(&mut cell, q).expect("an arm");
+        cell
+    }
+
+    #[test]
+    fn a_turn_of_the_first_joint_is_bounded_by_the_corner_farthest_from_its_axis() {
+        let q = panda::Q_READY;
+        let cell = cell_at(q);
+        let mut bound = SpeedBound::new(&cell, kinematics::Arm::panda()).expect("a bound");
+        let mut dq = [0.0; DOF];
+        dq[0] = 1.0;
+        let trajectory = JointTrajectory {
+            dt: 0.001,
+            q: vec![q; 3],
+            dq: vec![dq; 3],
+        };
+        let planned = bound
+            .planned(
+                Some(MotionAhead::Trajectory {
+                    trajectory: &trajectory,
+                    index: 0,
+                    generation: 1,
+                }),
+                false,
+            )
+            .expect("a bound for the trajectory");
+        // Independently, from the physics: at 1 rad/s about joint 1's axis every point moves
+        // at its distance from that axis; the base does not turn.
+        let axis = cell
+            .robot
+            .link_pose("panda_link1", &cell.physics)
+            .expect("link 1");
+        let z = axis.rotation * rapier3d::prelude::Vector::Z;
+        let mut farthest: f64 = 0.0;
+        for (link, handle) in &cell.robot.colliders {
+            if link == "panda_link0" {
+                continue;
+            }
+            let c = cell.physics.colliders.get(*handle).expect("a collider");
+            for v in c.shape().compute_local_aabb().vertices() {
+                let r = c.position().transform_point(v) - axis.translation;
+                farthest = farthest.max((r - z * r.dot(z)).length() as f64);
+            }
+        }
+        let got = planned.ahead / MARGIN;
+        assert!(
+            (got - farthest).abs() < 1e-3 * farthest,
+            "bound {got} m/s, farthest corner {farthest} m from the axis"
+        );
+        assert!((planned.now - planned.ahead).abs() < 1e-12);
+        let base = planned.parts[bound.parts.iter().position(|p| p == "panda_link0").unwrap()];
+        assert_eq!(base, 0.0, "the base does not move");
+    }
+
+    #[test]
+    fn an_arm_that_holds_still_moves_only_its_fingers() {
+        let cell = cell_at(panda::Q_READY);
+        let mut bound = SpeedBound::new(&cell, kinematics::Arm::panda()).expect("a bound");
+        let still = bound.planned(Some(MotionAhead::Holding), false).unwrap();
+        assert_eq!((still.now, still.ahead), (0.0, 0.0));
+        let gripping = bound.planned(Some(MotionAhead::Holding), true).unwrap();
+        assert_eq!(gripping.ahead, panda::FINGER_SPEED / 2.0);
+        assert!(
+            bound.planned(None, false).is_none(),
+            "an arm that does not say"
+        );
     }
 }
