@@ -147,11 +147,8 @@ impl SafetyParams {
     /// The speed scale the separation `d` allows a motion whose fastest point moves at
     /// `planned` m/s at scale 1 (the law of the module docs).
     pub fn allowed_scale(&self, d: f64, planned: f64) -> f64 {
-        let v = self.max_speed(d);
-        if v <= 0.0 {
-            return 0.0;
-        }
-        (v / planned.max(MIN_PLANNED_SPEED)).clamp(0.0, 1.0)
+        // The robot as one part, the fastest: `S_p(s · planned) ≤ d`.
+        self.part_scale(d, planned, planned)
     }
 
     /// The speed scale one part of the robot allows: the part at `d` from the hand, its

@@ -11,11 +11,9 @@
 //! whole rest of the trajectory, so a motion that speeds up later is judged by its fastest part
 //! from the start.
 
-use std::collections::HashMap;
-
 use k::nalgebra::Point3;
 use tandem_agents::robot::driver::{JointTrajectory, MotionAhead};
-use tandem_agents::robot::kinematics::{self, Pose};
+use tandem_agents::robot::kinematics;
 use tandem_agents::robot::panda::{self, DOF};
 
 use crate::world::Cell;
@@ -60,6 +58,8 @@ pub struct SpeedBound {
     fingers: Vec<bool>,
     /// The part of each robot collider, in the cell's order.
     collider_part: Vec<usize>,
+    /// Where each part's frame stands in [`kinematics::Arm::link_frames`]' list.
+    frame_of: Vec<usize>,
     cache: Option<Profile>,
 }
 
@@ -76,7 +76,7 @@ struct Profile {
 impl SpeedBound {
     /// Reads the box corners of every robot collider from `cell`, for the arm of `kin`. A
     /// collider on a link that `kin`'s path does not carry makes the bound unknown (`None`).
-    pub fn new(cell: &Cell, kin: kinematics::Arm) -> Option<SpeedBound> {
+    pub fn new(cell: &Cell, mut kin: kinematics::Arm) -> Option<SpeedBound> {
         let mut parts: Vec<String> = Vec::new();
         let mut corners: Vec<Vec<Point3<f64>>> = Vec::new();
         let mut fingers: Vec<bool> = Vec::new();
@@ -102,8 +102,19 @@ impl SpeedBound {
             fingers[i] |= carrier != *link;
             collider_part.push(i);
         }
+        let names: Vec<String> = kin
+            .link_frames(&[0.0; DOF])
+            .ok()?
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect();
+        let frame_of = parts
+            .iter()
+            .map(|p| names.iter().position(|n| n == p))
+            .collect::<Option<Vec<usize>>>()?;
         Some(SpeedBound {
             kin,
+            frame_of,
             parts,
             corners,
             fingers,
@@ -119,54 +130,49 @@ impl SpeedBound {
         ahead: Option<MotionAhead<'_>>,
         gripper_moving: bool,
     ) -> Option<PlannedSpeed> {
-        let finger_speed = if gripper_moving {
+        // While the gripper moves, the fingers slide on the hand at half its width speed.
+        let slide = if gripper_moving {
             panda::FINGER_SPEED / 2.0
         } else {
             0.0
         };
-        let carries_finger = self.fingers.clone();
-        let slide = |i: usize| {
-            if carries_finger[i] { finger_speed } else { 0.0 }
-        };
-        let (trajectory, index, generation) = match ahead? {
-            MotionAhead::Holding => {
-                let parts: Vec<f64> = (0..self.parts.len()).map(slide).collect();
-                let fastest = parts.iter().copied().fold(0.0, f64::max);
-                return Some(PlannedSpeed {
-                    now: fastest,
-                    ahead: fastest,
-                    parts,
-                });
-            }
+        let (now, ahead, k) = match ahead? {
+            MotionAhead::Holding => (0.0, 0.0, None),
             MotionAhead::Trajectory {
                 trajectory,
                 index,
                 generation,
-            } => (trajectory, index, generation),
+            } => {
+                if self
+                    .cache
+                    .as_ref()
+                    .is_none_or(|p| p.generation != generation)
+                {
+                    self.cache = Some(self.profile(trajectory, generation)?);
+                }
+                let p = self.cache.as_ref()?;
+                let k = (index / p.stride).min(p.now.len() - 1);
+                (MARGIN * p.now[k], MARGIN * p.ahead[k], Some(k))
+            }
         };
-        if self
-            .cache
-            .as_ref()
-            .is_none_or(|p| p.generation != generation)
-        {
-            let profile = self.profile(trajectory, generation)?;
-            self.cache = Some(profile);
-        }
-        let p = self.cache.as_ref()?;
-        let k = (index / p.stride).min(p.now.len() - 1);
-        let fingers = if self.fingers.iter().any(|f| *f) {
-            finger_speed
+        let fingers = if self.fingers.contains(&true) {
+            slide
         } else {
             0.0
         };
+        let parts = (0..self.parts.len())
+            .map(|i| {
+                let own = match (k, &self.cache) {
+                    (Some(k), Some(p)) => MARGIN * p.parts_ahead[k][i],
+                    _ => 0.0,
+                };
+                own + if self.fingers[i] { slide } else { 0.0 }
+            })
+            .collect();
         Some(PlannedSpeed {
-            now: MARGIN * p.now[k] + fingers,
-            ahead: MARGIN * p.ahead[k] + fingers,
-            parts: p.parts_ahead[k]
-                .iter()
-                .enumerate()
-                .map(|(i, v)| MARGIN * v + slide(i))
-                .collect(),
+            now: now + fingers,
+            ahead: ahead + fingers,
+            parts,
         })
     }
 
@@ -250,16 +256,11 @@ impl SpeedBound {
         let here = self.kin.link_frames(q).ok()?;
         let next_q: Vec<f64> = q.iter().zip(dq).map(|(q, v)| q + v * STEP_S).collect();
         let next = self.kin.link_frames(&next_q).ok()?;
-        let frames: HashMap<&str, (&Pose, &Pose)> = here
-            .iter()
-            .zip(&next)
-            .map(|((name, a), (_, b))| (name.as_str(), (a, b)))
-            .collect();
-        self.parts
+        self.frame_of
             .iter()
             .zip(&self.corners)
-            .map(|(link, corners)| {
-                let (a, b) = frames.get(link.as_str())?;
+            .map(|(&f, corners)| {
+                let (a, b) = (&here.get(f)?.1, &next.get(f)?.1);
                 Some(
                     corners
                         .iter()
