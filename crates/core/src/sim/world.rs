@@ -274,13 +274,6 @@ impl SimWorld {
         Ok(())
     }
 
-    /// Whether two tasks' executions need a common resource.
-    fn share_area(&self, a: TaskIdx, b: TaskIdx) -> bool {
-        let ra = &self.job.tasks[a].resources[Phase::Execution.index()];
-        let rb = &self.job.tasks[b].resources[Phase::Execution.index()];
-        ra.iter().any(|r| rb.contains(r))
-    }
-
     /// The paper's rule: the execution start of `task` against the coworkers' tasks under way.
     fn reserve(&self, task: TaskIdx, agent: AgentIdx, ready: i64, e: i64) -> i64 {
         let mut x = ready;
@@ -298,7 +291,7 @@ impl SimWorld {
                     continue;
                 };
                 let depends = self.job.tasks[task].after.contains(&ct);
-                if !depends && !self.share_area(task, ct) {
+                if !depends && !self.job.executions_share(task, ct) {
                     continue;
                 }
                 if cs >= x + e {
@@ -447,7 +440,7 @@ impl SimWorld {
                     task: other,
                     stage: Stage::Executing,
                     ..
-                } => !self.share_area(task, other),
+                } => !self.job.executions_share(task, other),
                 _ => true,
             });
             if preds_done && area_free {

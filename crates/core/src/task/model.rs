@@ -278,6 +278,13 @@ impl TaskSet {
         self.agents.iter().position(|a| a == name)
     }
 
+    /// Whether the executions of tasks `a` and `b` need a common resource (so cannot overlap).
+    pub fn executions_share(&self, a: TaskIdx, b: TaskIdx) -> bool {
+        let k = Phase::Execution.index();
+        let (ra, rb) = (&self.tasks[a].resources[k], &self.tasks[b].resources[k]);
+        ra.iter().any(|r| rb.contains(r))
+    }
+
     pub fn resource_index(&self, name: &str) -> Option<ResourceIdx> {
         self.resources.iter().position(|r| r == name)
     }
