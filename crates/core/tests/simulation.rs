@@ -282,3 +282,45 @@ completion = 1
         assert_eq!(e.makespan, makespan);
     }
 }
+
+/// The world and the scheduling model agree: told the realised durations, `cobos` realises
+/// the perfect-knowledge optimum to the tick where only the area is shared (case 1: no
+/// dependencies, no allocatable tasks), whether it starts each task when its plan says or
+/// holds back only a start that would take a coworker's turn in the area. Starting each task
+/// as early as it can does not: the world fixes a task's turn in the area at its start.
+#[test]
+fn the_oracle_that_keeps_the_plans_turns_realises_the_optimum() {
+    use tandem_core::study::episode::lower_bound;
+    let mut early_above = 0;
+    for dist in 0..5u64 {
+        let set = generate::case(1, dist).expect("case 1");
+        let tag = draws::case_scenario(1, dist);
+        let world = WorldConfig {
+            priority: methods::human_first(&set),
+            ..Default::default()
+        };
+        let (bound, optimal) = lower_bound(1, dist, 0, &world).expect("a bound");
+        assert!(optimal, "dist {dist}: the bound is proven");
+        for det in [false, true] {
+            let scenario =
+                Scenario::draw(&set, tag, Seeds::paper(dist, 1, 0), det, Response::Paper);
+            let run = |method: &str| {
+                let policy =
+                    methods::build(method, &scenario, methods::Budget::default()).expect("method");
+                sim::run(&scenario, policy, &world).expect("the episode completes")
+            };
+            for hold in ["true", "area"] {
+                let held = run(&format!("cobos:estimate=truth:rollout=0:hold={hold}"));
+                check_physics(&scenario, &held.actual);
+                assert_eq!(
+                    held.makespan, bound,
+                    "dist {dist} det_job {det} hold={hold}"
+                );
+            }
+            let early = run("cobos:estimate=truth:rollout=0");
+            assert!(early.makespan >= bound, "dist {dist}: below the optimum");
+            early_above += usize::from(early.makespan > bound);
+        }
+    }
+    assert!(early_above > 0, "early starts never cost anything here");
+}

@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::scheduler::exact::ExactSearch;
 use crate::scheduler::{
@@ -78,6 +79,29 @@ pub struct CobosConfig {
     pub rollout_seed: u64,
     /// Plan as the CoBOS authors' planner does (`cobos-paper` only; see [`AuthorsModel`]).
     pub authors: Option<AuthorsModel>,
+    /// Whether an agent may start a task before the plan's start for it ([`Hold`]).
+    pub hold: Hold,
+}
+
+/// When an agent holds back a task that the plan starts later.
+///
+/// A plan's starts are just in time for its estimates, and starting as early as possible wins
+/// when durations are uncertain. But the world fixes a task's turn in the area when the task
+/// starts (the authors' rule), so an early start can take the area ahead of a coworker's task
+/// that the plan runs first. With the true durations, [`Hold::Area`] removes that loss
+/// (`cobos:estimate=truth:hold=area` gives the perfect-knowledge optimum in case 1, where
+/// only the area is shared); docs/study.md measures both with and without the truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Hold {
+    /// Start every task as early as it can (the paper's rule and our default).
+    #[default]
+    Never,
+    /// Start no task before its planned start: the plan carried out to the letter.
+    Plan,
+    /// Hold a task back only while, by the estimates, starting it now would put its execution
+    /// over that of a coworker's task that the plan runs first and that has not started.
+    Area,
 }
 
 /// Where the CoBOS authors' planner (their overlap_method.py) departs from our spec's model.
@@ -111,6 +135,7 @@ impl Default for CobosConfig {
             dispatch: Dispatch::FirstAvailable,
             rollout_seed: 0,
             authors: None,
+            hold: Hold::Never,
         }
     }
 }
@@ -359,6 +384,31 @@ impl Cobos {
         }
     }
 
+    /// [`Hold::Area`]: whether starting `task` now would, by the plan's durations, put its
+    /// execution over that of a coworker's task that the plan executes no later, that needs a
+    /// common resource, and that has not started (nor been handed over in this decision).
+    fn takes_turn(&self, job: &JobState, task: TaskIdx, taken: &[TaskIdx]) -> bool {
+        let Some(plan) = self.schedule.as_ref() else {
+            return false;
+        };
+        let set = job.set();
+        let now = (job.now() / self.config.params.tick).round() as i64;
+        let c = plan.tasks[task];
+        let from = now + (c.execution_start - c.start);
+        let to = from + (c.completion_start - c.execution_start);
+        (0..plan.tasks.len()).any(|j| {
+            let o = plan.tasks[j];
+            j != task
+                && o.agent != c.agent
+                && set.executions_share(task, j)
+                && !job.tasks()[j].is_started()
+                && !taken.contains(&j)
+                && o.execution_start <= c.execution_start
+                && o.execution_start < to
+                && from < o.completion_start
+        })
+    }
+
     /// The next task of `agent` in the plan that it can take now.
     fn next_in_plan(&self, job: &JobState, agent: AgentIdx, taken: &[TaskIdx]) -> Option<TaskIdx> {
         let plan = self.schedule.as_ref()?;
@@ -507,6 +557,7 @@ impl Policy for Cobos {
         }
         let mut commands = Vec::new();
         let mut taken = Vec::new();
+        let mut holds: Vec<f64> = Vec::new();
         for &agent in job.priority() {
             if !job.is_idle(agent) {
                 continue;
@@ -523,6 +574,18 @@ impl Policy for Cobos {
                 None => Cobos::greedy_pick(job, agent, &taken),
             };
             if let Some(task) = pick {
+                if self.config.hold != Hold::Never
+                    && let Some(plan) = &self.schedule
+                {
+                    let start = plan.tasks[task].start as f64 * self.config.params.tick;
+                    // The plan starts it later: wait, and decide again then.
+                    if start > job.now() + 1e-9
+                        && (self.config.hold == Hold::Plan || self.takes_turn(job, task, &taken))
+                    {
+                        holds.push(start);
+                        continue;
+                    }
+                }
                 taken.push(task);
                 commands.push(job.hand_over(task, agent));
             }
@@ -541,7 +604,11 @@ impl Policy for Cobos {
         } else {
             None
         };
-        let wake_at = [poll, overrun].into_iter().flatten().min_by(f64::total_cmp);
+        let held = holds.into_iter().min_by(f64::total_cmp);
+        let wake_at = [poll, overrun, held]
+            .into_iter()
+            .flatten()
+            .min_by(f64::total_cmp);
         Decision {
             commands,
             wake_at,

@@ -29,7 +29,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::cobos::{Cobos, CobosConfig, Dispatch, SolveEnd};
+use super::cobos::{Cobos, CobosConfig, Dispatch, Hold, SolveEnd};
 use super::{Command, Decision, Event, ExecError, Executive, Timed};
 use crate::limits::{self, OutOfRange};
 use crate::scheduler::{Ended, Estimate, PlanParams};
@@ -49,6 +49,10 @@ pub struct Header {
     pub task_set: String,
 }
 
+fn is_never(hold: &Hold) -> bool {
+    *hold == Hold::Never
+}
+
 /// A replayable CoBOS configuration: everything but an explicit duration estimate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PolicySpec {
@@ -61,6 +65,10 @@ pub struct PolicySpec {
     pub replan_on_overrun: bool,
     pub dispatch: DispatchSpec,
     pub rollout_seed: u64,
+    /// [`CobosConfig::hold`]. Written only when set, so journals of the default policy read
+    /// as they did before it existed.
+    #[serde(default, skip_serializing_if = "is_never")]
+    pub hold: Hold,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,6 +109,7 @@ impl PolicySpec {
                 },
             },
             rollout_seed: config.rollout_seed,
+            hold: config.hold,
         })
     }
 
@@ -153,6 +162,7 @@ impl PolicySpec {
             },
             rollout_seed: self.rollout_seed,
             authors: None,
+            hold: self.hold,
         }
     }
 }

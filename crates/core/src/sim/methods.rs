@@ -8,8 +8,13 @@
 //! - `ra`, `md`, `da`: the baselines, ranking by the same planning samples as the paper's.
 //!
 //! A `cobos` or `cobos-paper` name may carry settings after colons, for experiments:
-//! `cobos:estimate=mean:lambda=0.5:overrun=false:rollout=16:margin=2` (estimate `mean`,
-//! `sample` or `qNN`, a quantile in percent; `rollout=0` is the paper's dispatch). Each number
+//! `cobos:estimate=mean:lambda=0.5:overrun=false:rollout=16:margin=2:hold=false` (estimate
+//! `mean`, `sample`, `qNN`, a quantile in percent, or `truth`; `rollout=0` is the paper's
+//! dispatch; `hold=true` starts no task before the plan's start for it, `hold=area` only one
+//! that would take the area's turn of a coworker's task, see
+//! [`Hold`](crate::executive::cobos::Hold)). `estimate=truth` plans
+//! on the episode's realised durations: an oracle no cell can run, there to measure what
+//! knowing the durations is worth. Each number
 //! has its range in [`crate::limits`]: lambda [`LAMBDA`](crate::limits::LAMBDA), rollout
 //! [`ROLLOUT_SAMPLES`](crate::limits::ROLLOUT_SAMPLES), margin
 //! [`MARGIN_TICKS`](crate::limits::MARGIN_TICKS), qNN
@@ -18,7 +23,7 @@
 use std::time::Duration;
 
 use crate::executive::baselines::TaskDurations;
-use crate::executive::cobos::{NODE_LIMIT, WALL_CAP};
+use crate::executive::cobos::{Hold, NODE_LIMIT, WALL_CAP};
 use crate::executive::{Cobos, CobosConfig, Da, Dispatch, Md, Policy, Ra};
 use crate::limits::{self, Range};
 use crate::scheduler::{Estimate, PlanParams};
@@ -38,6 +43,8 @@ pub enum PlanEstimate {
     Sample,
     /// This quantile of each phase's mixture.
     Quantile(f64),
+    /// The episode's realised durations (an oracle, for measuring what information is worth).
+    Truth,
 }
 
 /// A parsed method name.
@@ -51,6 +58,8 @@ pub enum Method {
         rollout: usize,
         /// Ticks a rollout must gain to overrule the plan.
         margin: f64,
+        /// When a task the plan starts later is held back ([`Hold`]).
+        hold: Hold,
     },
     Ra,
     Md,
@@ -67,6 +76,7 @@ pub fn improved() -> Method {
         overrun: true,
         rollout: 8,
         margin: 1.0,
+        hold: Hold::Never,
     }
 }
 
@@ -78,11 +88,12 @@ pub fn paper() -> Method {
         overrun: false,
         rollout: 0,
         margin: 0.0,
+        hold: Hold::Never,
     }
 }
 
 /// The method names and settings, for messages.
-const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN:lambda=X:overrun=true|false:rollout=N:margin=X)";
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area)";
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum UnknownMethod {
@@ -124,6 +135,7 @@ impl Method {
                 overrun,
                 rollout,
                 margin,
+                hold,
             } = &mut method
             else {
                 return Err(bad());
@@ -134,6 +146,7 @@ impl Method {
                     *estimate = match value {
                         "mean" => PlanEstimate::Mean,
                         "sample" => PlanEstimate::Sample,
+                        "truth" => PlanEstimate::Truth,
                         q if q.starts_with('q') => PlanEstimate::Quantile(
                             number("estimate q", &q[1..], &limits::QUANTILE_PERCENT)? / 100.0,
                         ),
@@ -141,6 +154,18 @@ impl Method {
                     }
                 }
                 "lambda" => *lambda = number("lambda", value, &limits::LAMBDA)?,
+                "hold" => {
+                    *hold = match value {
+                        "false" => Hold::Never,
+                        "true" => Hold::Plan,
+                        "area" => Hold::Area,
+                        _ => {
+                            return Err(setting_error(format!(
+                                "hold={value} is not true, false or area"
+                            )));
+                        }
+                    }
+                }
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
                 "rollout" => {
                     let n: u64 = value.parse().map_err(|_| {
@@ -207,6 +232,7 @@ pub fn build(
             overrun,
             rollout,
             margin,
+            hold,
         } => {
             let estimate = match estimate {
                 PlanEstimate::Mean => Estimate::Mean,
@@ -214,6 +240,7 @@ pub fn build(
                     Estimate::Seconds(per_option(job, &scenario.planning_samples()))
                 }
                 PlanEstimate::Quantile(q) => Estimate::Seconds(per_option(job, &quantiles(job, q))),
+                PlanEstimate::Truth => Estimate::Seconds(per_option(job, &scenario.truth)),
             };
             Box::new(Cobos::new(CobosConfig {
                 name: name.to_string(),
@@ -239,6 +266,7 @@ pub fn build(
                 ),
                 // The authors' planner model goes with their method's name, whatever its
                 // settings; `cobos` plans in the spec's model.
+                hold,
                 authors: name
                     .starts_with("cobos-paper")
                     .then_some(crate::executive::cobos::AuthorsModel::FULL),
