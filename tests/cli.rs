@@ -669,6 +669,51 @@ fn flags_of_tandem_run_out_of_range_are_refused() {
     }
 }
 
+/// A brick the robot may have to lay but cannot reach is refused before any physics runs,
+/// with the file's position; a brick only the human lays may lie anywhere, except for
+/// calibration, where the robot lays every brick.
+#[test]
+fn a_brick_out_of_the_robots_reach_is_refused_before_the_episode() {
+    let dir = scratch("out-of-reach");
+    let wall = std::fs::read_to_string(Path::new(ROOT).join("tasks/wall.toml")).expect("wall");
+    // b00 is the robot's (t00), b02 the human's (t02); 0.95 m is past the Panda's reach.
+    let robot_far = wall.replacen("start = [0.360, 0.300,", "start = [0.950, 0.300,", 1);
+    let human_far = wall.replacen("start = [0.360, -0.300,", "start = [0.950, -0.300,", 1);
+    assert!(
+        robot_far != wall && human_far != wall,
+        "the wall's storages moved"
+    );
+    std::fs::write(dir.join("robot-far.toml"), robot_far).expect("write");
+    std::fs::write(dir.join("human-far.toml"), human_far).expect("write");
+    let quiet = ["--no-rrd", "--no-journal", "--max-time", "5"];
+    let mut run = vec!["run", "robot-far.toml"];
+    run.extend(quiet);
+    refused(
+        &tandem_in(&dir, &run),
+        &["block b00: its start (0.950, 0.300, 0.000) is out of the robot's reach"],
+    );
+    let mut run = vec!["run", "human-far.toml"];
+    run.extend(quiet);
+    let out = tandem_in(&dir, &run);
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("reach"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_ne!(
+        out.status.code(),
+        Some(2),
+        "the human's brick is not the robot's business"
+    );
+    refused(
+        &tandem_in(&dir, &["calibrate", "human-far.toml", "--seeds", "1"]),
+        &[
+            "human-far.toml: block b02: its start (0.950, -0.300, 0.000) is out of the robot's reach",
+            "calibration lays every brick with the robot",
+        ],
+    );
+}
+
 // ---- inside the ranges the answers are right --------------------------------------------
 
 /// `tandem schedule FILE --json ARGS` in `dir`, which must succeed.

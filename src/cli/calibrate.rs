@@ -7,8 +7,8 @@ use super::CliError;
 use super::args::CalibrateArgs;
 use super::error::{count_in_range, in_range};
 use crate::limits::{MAX_TIME_S, Range};
-use crate::twin::TwinConfig;
 use crate::twin::calibrate::{Calibration, calibrate};
+use crate::twin::{TwinConfig, TwinError};
 
 /// Seeds of one calibration: enough for a spread, few enough for minutes of two cores.
 const SEEDS: Range = Range::new(1.0, 1000.0, "seeds");
@@ -26,9 +26,13 @@ pub fn command(args: &CalibrateArgs) -> Result<(), CliError> {
     };
     eprintln!("calibrate: {origin}, robot-only in the physics, seeds 0..{seeds}");
     let started = std::time::Instant::now();
-    let calibration = calibrate(&set, 0..seeds, &config).map_err(|e| CliError {
-        code: 1,
-        message: e.to_string(),
+    let calibration = calibrate(&set, 0..seeds, &config).map_err(|e| match e {
+        // The robot lays the human's bricks too here, so every brick must be within its reach.
+        TwinError::OutOfReach(_) => CliError::bad_input(format!(
+            "{origin}: {e}; calibration lays every brick with the robot, the human's too, so each \
+             must lie within its reach"
+        )),
+        e => CliError::from(e),
     })?;
     print!("{}", table(&calibration));
     eprintln!(

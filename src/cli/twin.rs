@@ -34,7 +34,13 @@ fn task_file(args: &RunArgs) -> Result<TaskSet, CliError> {
 impl From<TwinError> for CliError {
     fn from(e: TwinError) -> Self {
         match e {
-            TwinError::NotRobotOnly(_) | TwinError::NoRobot => CliError::bad_input(e.to_string()),
+            TwinError::NotRobotOnly(_)
+            | TwinError::NoRobot
+            | TwinError::NoHuman
+            | TwinError::NoBlock { .. } => CliError::bad_input(e.to_string()),
+            TwinError::OutOfReach(_) => CliError::bad_input(format!(
+                "{e}; move it closer to the robot, or let only the human do its task"
+            )),
             other => CliError {
                 code: 1,
                 message: other.to_string(),

@@ -95,6 +95,8 @@ pub enum TwinError {
     NoBlock { task: String },
     #[error("the journal: {0}")]
     Journal(#[from] tandem_core::executive::journal::JournalError),
+    #[error(transparent)]
+    OutOfReach(#[from] crate::skills::OutOfReach),
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.

@@ -41,7 +41,7 @@ use crate::arm::CellArm;
 use crate::live_worker::LiveWorker;
 use crate::observer::Observer;
 use crate::safety;
-use crate::skills::{RobotSkills, Scene};
+use crate::skills::{OutOfReach, RobotSkills, Scene};
 use crate::speed_bound::{Part, PlannedSpeed, SpeedBound};
 use crate::telemetry::{ExecutiveView, Telemetry, TickView};
 use crate::world::cell::{ASSEMBLY_AREA, SHARED_STORAGE};
@@ -183,8 +183,9 @@ impl<'a, A: CellArm> Episode<'a, A> {
             Human::Played(w, b) => (None, Some(w), Some(b)),
             Human::Live(h, b) => (Some(h), None, Some(b)),
         };
+        let file = set;
         let (set, robot, human_agent) =
-            job_for(set, config, worker_config.is_some() || live_human)?;
+            job_for(file, config, worker_config.is_some() || live_human)?;
         let wall = Instant::now();
         let layout = CellLayout::default();
         let area = layout
@@ -212,13 +213,21 @@ impl<'a, A: CellArm> Episode<'a, A> {
         let arm = make_arm(&mut cell, config.skills.home)?;
         // Built with the hand open, so the fingers' reach is their largest.
         let speed_bound = SpeedBound::new(&cell, kinematics::Arm::panda());
-        let skills = RobotSkills::new(
+        let mut skills = RobotSkills::new(
             arm,
             set.blocks.clone(),
             config.skills.clone(),
             config.dt,
             config.seed ^ 0x005e_ed1c,
         );
+        for task in set.tasks.iter().filter(|t| t.option_for(robot).is_some()) {
+            if let Some(block) = task.block {
+                // Said with the file's position, not the episode's jittered one.
+                skills
+                    .check_reach(block)
+                    .map_err(|e| OutOfReach::at(&file.blocks[block], e.end))?;
+            }
+        }
         // Each re-plan ends on its node limit, so plans do not depend on the machine; the wall
         // budget is only a safety cap (the journal says which of the two ended each solve).
         let policy_config = CobosConfig {

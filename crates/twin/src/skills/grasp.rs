@@ -186,6 +186,41 @@ impl<A: Arm> RobotSkills<A> {
         Ok(steps)
     }
 
+    /// Whether the arm can reach `block` at all: some hand yaw the block allows has an IK
+    /// solution within the joint limits at its grasp over the start and at its placement on
+    /// the goal. A file whose brick lies out of reach is refused before an episode, not
+    /// retried until the time limit. This is only the necessary condition, so that no brick
+    /// the skills can lay is refused; each pose gets [`REACH_TRIES`] randomised solves. The
+    /// skills' random state is restored after, so that checking changes no episode.
+    pub fn check_reach(&mut self, block: usize) -> Result<(), OutOfReach> {
+        let saved = self.rng.clone();
+        let spec = self.blocks[block].clone();
+        let start = crate::world::convert::pose_from_xyz_yaw(spec.start);
+        let grasps: Vec<Pose> = Self::yaws(&spec)
+            .into_iter()
+            .map(|y| Self::grasp_pose(&spec, &start, y))
+            .collect();
+        let pick = self.any_ik(&grasps);
+        let targets = self.place_targets(block);
+        let place = pick && self.any_ik(&targets);
+        self.rng = saved;
+        let end = match (pick, place) {
+            (false, _) => BrickEnd::Start,
+            (true, false) => BrickEnd::Goal,
+            (true, true) => return Ok(()),
+        };
+        Err(OutOfReach::at(&spec, end))
+    }
+
+    /// Whether any of `poses` has an IK solution within the joint limits.
+    fn any_ik(&mut self, poses: &[Pose]) -> bool {
+        (0..REACH_TRIES).any(|_| {
+            poses
+                .iter()
+                .any(|p| self.kin.ik(p, None, &mut self.rng, &self.ik).is_ok())
+        })
+    }
+
     /// TCP poses that put `block` on its goal, one per hand yaw the block's symmetry allows.
     ///
     /// While the block is held, the targets correct for where it sits in the hand, as the
@@ -227,6 +262,54 @@ impl<A: Arm> RobotSkills<A> {
                 )
             })
             .collect()
+    }
+}
+
+/// Randomised IK solves per pose before a block is called out of reach: the IK restarts at
+/// random, so one failed solve does not prove a pose unreachable.
+const REACH_TRIES: usize = 3;
+
+/// A block the robot may handle lies where the arm cannot pick or place it.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "block {block}: its {end} ({:.3}, {:.3}, {:.3}) is out of the robot's reach (no inverse kinematics for the hand over it within the joint limits)",
+    at[0], at[1], at[2]
+)]
+pub struct OutOfReach {
+    pub block: String,
+    pub end: BrickEnd,
+    /// That end's position, table frame (m).
+    pub at: [f64; 3],
+}
+
+impl OutOfReach {
+    /// `end` of `block` out of reach, at the position `block` gives it.
+    pub fn at(block: &Block, end: BrickEnd) -> Self {
+        let p = match end {
+            BrickEnd::Start => block.start,
+            BrickEnd::Goal => block.goal,
+        };
+        OutOfReach {
+            block: block.id.clone(),
+            end,
+            at: [p[0], p[1], p[2]],
+        }
+    }
+}
+
+/// Where a brick is picked or where it is placed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BrickEnd {
+    Start,
+    Goal,
+}
+
+impl std::fmt::Display for BrickEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BrickEnd::Start => "start",
+            BrickEnd::Goal => "goal",
+        })
     }
 }
 

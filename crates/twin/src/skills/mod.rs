@@ -17,7 +17,7 @@ mod leaves;
 mod paths;
 mod script;
 
-pub use grasp::{grasp_height, grip_width};
+pub use grasp::{BrickEnd, OutOfReach, grasp_height, grip_width};
 
 use std::collections::VecDeque;
 
