@@ -670,8 +670,9 @@ fn flags_of_tandem_run_out_of_range_are_refused() {
 }
 
 /// A brick the robot may have to lay but cannot reach is refused before any physics runs,
-/// with the file's position; a brick only the human lays may lie anywhere, except for
-/// calibration, where the robot lays every brick.
+/// with the file's position; a brick only the human lays may lie anywhere. Calibration, where
+/// the robot lays the human's bricks too, puts such a brick on its goal beforehand, and refuses
+/// one that would stand on bricks not yet laid with a task after it.
 #[test]
 fn a_brick_out_of_the_robots_reach_is_refused_before_the_episode() {
     let dir = scratch("out-of-reach");
@@ -705,11 +706,41 @@ fn a_brick_out_of_the_robots_reach_is_refused_before_the_episode() {
         Some(2),
         "the human's brick is not the robot's business"
     );
+    let out = tandem_in(&dir, &["calibrate", "human-far.toml", "--seeds", "1"]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let row = |task: &str| {
+        table
+            .lines()
+            .find(|l| l.starts_with(task))
+            .unwrap_or_else(|| panic!("no row {task} in\n{table}"))
+            .to_string()
+    };
+    assert!(
+        row("t02").contains("out of the robot's reach: not laid"),
+        "{table}"
+    );
+    // Every robot task is measured, the ones on b02 among them.
+    for task in ["t00", "t01", "t03", "t04", "t06", "t07"] {
+        assert!(row(task).trim_end().ends_with(" 1"), "{task}: {table}");
+    }
+    // b05 stands on b00 and b01; with t08 after it, it can be neither laid nor put in place.
+    let stacked_far = wall
+        .replacen("start = [0.440, -0.300,", "start = [0.950, -0.300,", 1)
+        .replacen(
+            "after = [\"t03\", \"t04\"]",
+            "after = [\"t03\", \"t04\", \"t05\"]",
+            1,
+        );
+    std::fs::write(dir.join("stacked-far.toml"), stacked_far).expect("write");
     refused(
-        &tandem_in(&dir, &["calibrate", "human-far.toml", "--seeds", "1"]),
+        &tandem_in(&dir, &["calibrate", "stacked-far.toml", "--seeds", "1"]),
         &[
-            "human-far.toml: block b02: its start (0.950, -0.300, 0.000) is out of the robot's reach",
-            "calibration lays every brick with the robot",
+            "stacked-far.toml: block b05 of task t05 is out of the robot's reach and stands on other bricks, and task t08 comes after it",
         ],
     );
 }

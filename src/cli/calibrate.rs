@@ -27,11 +27,9 @@ pub fn command(args: &CalibrateArgs) -> Result<(), CliError> {
     eprintln!("calibrate: {origin}, robot-only in the physics, seeds 0..{seeds}");
     let started = std::time::Instant::now();
     let calibration = calibrate(&set, 0..seeds, &config).map_err(|e| match e {
-        // The robot lays the human's bricks too here, so every brick must be within its reach.
-        TwinError::OutOfReach(_) => CliError::bad_input(format!(
-            "{origin}: {e}; calibration lays every brick with the robot, the human's too, so each \
-             must lie within its reach"
-        )),
+        TwinError::OutOfReach(_) | TwinError::CannotStandIn { .. } => {
+            CliError::bad_input(format!("{origin}: {e}"))
+        }
         e => CliError::from(e),
     })?;
     print!("{}", table(&calibration));
@@ -101,10 +99,10 @@ fn table(c: &Calibration) -> String {
             measured(1),
             measured(2),
             t.samples.len(),
-            if t.robot_allowed {
-                ""
-            } else {
-                "  (the human's task: measured, not written)"
+            match (t.robot_allowed, t.laid) {
+                (true, _) => "",
+                (false, true) => "  (the human's task: measured, not written)",
+                (false, false) => "  (the human's task, out of the robot's reach: not laid)",
             }
         );
     }

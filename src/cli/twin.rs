@@ -37,7 +37,8 @@ impl From<TwinError> for CliError {
             TwinError::NotRobotOnly(_)
             | TwinError::NoRobot
             | TwinError::NoHuman
-            | TwinError::NoBlock { .. } => CliError::bad_input(e.to_string()),
+            | TwinError::NoBlock { .. }
+            | TwinError::CannotStandIn { .. } => CliError::bad_input(e.to_string()),
             TwinError::OutOfReach(_) => CliError::bad_input(format!(
                 "{e}; move it closer to the robot, or let only the human do its task"
             )),

@@ -8,14 +8,17 @@
 //! the worker: the plan accounts for the worker through its resources, and the safety monitor's
 //! holds are what the executive re-plans around. A task the robot may not do is still laid by
 //! it, so that the bricks above it have something to stand on; it is measured but not written
-//! back. Its stand-in durations (the first allowed agent's) only shape the robot's plan.
+//! back. Its stand-in durations (the first allowed agent's) only shape the robot's plan. Where
+//! such a brick lies out of the robot's reach (a worker's storage on the worker's side), it is
+//! put on its goal before the robot starts, if it stands on the table, or left out, if it
+//! stands on other bricks and no task comes after it.
 
 use std::ops::Range;
 
 use rayon::prelude::*;
 use tandem_core::task::{Duration, Mode, PerPhase, TaskOption, TaskSet};
 
-use crate::episode::{TwinConfig, TwinError, run_robot_only};
+use crate::episode::{TwinConfig, TwinError, out_of_reach, run_robot_only};
 
 /// A spread below this (s) is written as a fixed duration: the twin is deterministic per seed,
 /// and a phase that varies by less than this between seeds has no spread worth modelling.
@@ -27,6 +30,8 @@ pub struct TaskCalibration {
     pub task: String,
     /// Whether the task file lets the robot do it (only those are written back).
     pub robot_allowed: bool,
+    /// Whether the robot lays its brick in calibration (not a human's brick out of its reach).
+    pub laid: bool,
     /// The file's robot durations (their means), where it has them.
     pub modelled: Option<PerPhase<f64>>,
     /// Preparation, execution and completion (s) of each seed.
@@ -92,11 +97,43 @@ impl Calibration {
     }
 }
 
+/// A goal at most this high (m) stands on the table, so its brick can lie there from the start.
+const ON_TABLE: f64 = 1e-3;
+
 /// `set` with the robot allowed every task: where it was not, it gets the first allowed agent's
-/// durations as a stand-in (and never rejects).
-pub fn robot_only_variant(set: &TaskSet) -> Result<TaskSet, TwinError> {
+/// durations as a stand-in (and never rejects). A task the robot may not do and whose brick it
+/// cannot reach is taken out: its brick lies on its goal from the start if the goal is on the
+/// table, and is left out if not and no task comes after it. A robot's brick out of reach, or
+/// a brick that can be neither, is an error.
+pub fn robot_only_variant(set: &TaskSet, config: &TwinConfig) -> Result<TaskSet, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
+    let far = out_of_reach(set, config)?;
     let mut variant = set.clone();
+    let (mut gone_tasks, mut gone_blocks) = (Vec::new(), Vec::new());
+    for (t, task) in set.tasks.iter().enumerate() {
+        let Some(block) = task.block else {
+            continue;
+        };
+        let Some((_, e)) = far.iter().find(|(b, _)| *b == block) else {
+            continue;
+        };
+        if task.option_for(robot).is_some() {
+            return Err(e.clone().into());
+        }
+        let spec = &set.blocks[block];
+        if spec.goal[2] <= ON_TABLE {
+            variant.blocks[block].start = spec.goal;
+        } else if let Some(next) = set.tasks.iter().find(|n| n.after.contains(&t)) {
+            return Err(TwinError::CannotStandIn {
+                task: task.id.clone(),
+                block: spec.id.clone(),
+                next: next.id.clone(),
+            });
+        } else {
+            gone_blocks.push(block);
+        }
+        gone_tasks.push(t);
+    }
     for task in &mut variant.tasks {
         if task.option_for(robot).is_none()
             && let Some(first) = task.options.first()
@@ -109,7 +146,40 @@ pub fn robot_only_variant(set: &TaskSet) -> Result<TaskSet, TwinError> {
             task.options.insert(0, stand_in);
         }
     }
-    Ok(variant)
+    Ok(without(variant, &gone_tasks, &gone_blocks))
+}
+
+/// `set` without the tasks `tasks` and the blocks `blocks`, the others renumbered: a task's
+/// predecessors that are gone were done (or their bricks laid) before the job began.
+fn without(mut set: TaskSet, tasks: &[usize], blocks: &[usize]) -> TaskSet {
+    let renumber = |gone: &[usize], n: usize| -> Vec<Option<usize>> {
+        let mut next = 0;
+        (0..n)
+            .map(|i| {
+                (!gone.contains(&i)).then(|| {
+                    next += 1;
+                    next - 1
+                })
+            })
+            .collect()
+    };
+    let task_to = renumber(tasks, set.tasks.len());
+    let block_to = renumber(blocks, set.blocks.len());
+    let mut i = 0;
+    set.tasks.retain(|_| {
+        i += 1;
+        task_to[i - 1].is_some()
+    });
+    let mut i = 0;
+    set.blocks.retain(|_| {
+        i += 1;
+        block_to[i - 1].is_some()
+    });
+    for task in &mut set.tasks {
+        task.after = task.after.iter().filter_map(|&p| task_to[p]).collect();
+        task.block = task.block.and_then(|b| block_to[b]);
+    }
+    set
 }
 
 /// Runs `set` robot-only in the physics for each seed of `seeds` (in parallel, on rayon's
@@ -120,7 +190,7 @@ pub fn calibrate(
     config: &TwinConfig,
 ) -> Result<Calibration, TwinError> {
     let robot = set.agent_index("robot").ok_or(TwinError::NoRobot)?;
-    let variant = robot_only_variant(set)?;
+    let variant = robot_only_variant(set, config)?;
     let reports: Vec<(u64, Result<crate::TwinReport, TwinError>)> = seeds
         .into_par_iter()
         .map(|seed| {
@@ -137,6 +207,7 @@ pub fn calibrate(
         .map(|t| TaskCalibration {
             task: t.id.clone(),
             robot_allowed: t.option_for(robot).is_some(),
+            laid: variant.tasks.iter().any(|v| v.id == t.id),
             modelled: t
                 .option_for(robot)
                 .map(|o| std::array::from_fn(|p| o.duration[p].mean())),
@@ -188,8 +259,33 @@ mod tests {
         TaskCalibration {
             task: "t".into(),
             robot_allowed: true,
+            laid: true,
             modelled: None,
             samples,
+        }
+    }
+
+    #[test]
+    fn tasks_taken_out_leave_the_rest_renumbered_and_their_edges_gone() {
+        let text = std::fs::read_to_string(crate::repo_root().join("tasks/wall.toml")).unwrap();
+        let set = tandem_core::task::parse(&text, "wall.toml").unwrap();
+        // t02 out with b02 kept (it lies on its goal); t05 out with b05.
+        let out = without(set.clone(), &[2, 5], &[5]);
+        let ids: Vec<&str> = out.tasks.iter().map(|t| t.id.as_str()).collect();
+        assert_eq!(ids, ["t00", "t01", "t03", "t04", "t06", "t07", "t08"]);
+        let id = |i: usize| out.tasks[i].id.as_str();
+        let after = |task: &str| -> Vec<&str> {
+            let t = out.tasks.iter().find(|t| t.id == task).unwrap();
+            t.after.iter().map(|&p| id(p)).collect()
+        };
+        assert_eq!(after("t06"), ["t01"]);
+        assert_eq!(after("t07"), ["t03"]);
+        assert_eq!(after("t08"), ["t03", "t04"]);
+        assert_eq!(out.blocks.len(), 8);
+        for task in &out.tasks {
+            let original = set.tasks.iter().find(|t| t.id == task.id).unwrap();
+            let block = |s: &TaskSet, b: Option<usize>| s.blocks[b.unwrap()].id.clone();
+            assert_eq!(block(&out, task.block), block(&set, original.block));
         }
     }
 

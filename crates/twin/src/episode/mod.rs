@@ -31,6 +31,7 @@ use crate::skills::SkillConfig;
 use crate::telemetry::{NoTelemetry, Telemetry};
 use crate::world::CellError;
 
+pub use pipeline::out_of_reach;
 pub use report::TwinReport;
 
 /// Settings of a twin episode.
@@ -97,6 +98,14 @@ pub enum TwinError {
     Journal(#[from] tandem_core::executive::journal::JournalError),
     #[error(transparent)]
     OutOfReach(#[from] crate::skills::OutOfReach),
+    #[error(
+        "block {block} of task {task} is out of the robot's reach and stands on other bricks, and task {next} comes after it: calibration can neither lay it nor put it in place beforehand"
+    )]
+    CannotStandIn {
+        task: String,
+        block: String,
+        next: String,
+    },
 }
 
 /// A robot-only episode: the robot builds the whole job alone in the physics cell.

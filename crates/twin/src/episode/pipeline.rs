@@ -113,6 +113,26 @@ pub(super) fn run<A: CellArm>(
     Ok(episode.finish(telemetry))
 }
 
+/// The blocks of `set` that the robot cannot lay from where the file puts them, each with the
+/// end out of its reach: the check an episode makes before any physics, for every block.
+pub fn out_of_reach(
+    set: &TaskSet,
+    config: &TwinConfig,
+) -> Result<Vec<(usize, OutOfReach)>, TwinError> {
+    let mut cell = Cell::new(&RobotModel::panda(), set, CellLayout::default(), config.dt)?;
+    let arm = crate::sim_arm::SimArm::new(&mut cell, config.skills.home)?;
+    let mut skills = RobotSkills::new(
+        arm,
+        set.blocks.clone(),
+        config.skills.clone(),
+        config.dt,
+        config.seed ^ 0x005e_ed1c,
+    );
+    Ok((0..set.blocks.len())
+        .filter_map(|b| skills.check_reach(b).err().map(|e| (b, e)))
+        .collect())
+}
+
 /// The job as the episode plans it, and its agents: a robot-only episode plans a one-agent
 /// job, and every task must allow the robot. Block starts are jittered by the seed.
 fn job_for(
