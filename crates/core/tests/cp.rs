@@ -495,3 +495,106 @@ fn replanning_an_observed_optimal_plan_keeps_its_objective() {
         }
     }
 }
+
+/// The wall's job (its robot durations measured in a cell with the worker's bricks on the
+/// worker's side) with one more resource, `near_plate`, held by the robot's preparations and by
+/// every execution and completion: the plate and the space around it. A resource shared by
+/// preparations and completions is the CP model's (the exact search leaves such pairs' order
+/// open), and an executive re-plans with its last plan as the incumbent. Refuting this
+/// optimal incumbent crashed huub's search (SIGSEGV in CaDiCaL's conflict analysis) while the
+/// list-schedule brancher ran beside the SAT heuristic.
+#[test]
+fn an_optimal_incumbent_of_a_job_with_a_plate_zone_is_proven() {
+    let human = r#"[task.duration.human]
+preparation = 4.0
+execution = [{ mean = 3.0, std = 0.6, weight = 0.9 }, { mean = 7.0, std = 2.0, weight = 0.1 }]
+completion = 2.0
+"#;
+    // id, agents, after, preparation resources, reject, robot (prep, exec): the shipped wall's
+    // shape.
+    let tasks = [
+        ("t00", "robot", "", "near_plate", 0.0, Some((4.51, 2.81))),
+        (
+            "t01",
+            "both",
+            "",
+            "shared_storage\", \"near_plate",
+            0.3,
+            Some((5.04, 1.48)),
+        ),
+        ("t02", "human", "", "", 0.0, None),
+        (
+            "t03",
+            "both",
+            "",
+            "shared_storage\", \"near_plate",
+            0.15,
+            Some((5.44, 1.48)),
+        ),
+        ("t04", "robot", "", "near_plate", 0.0, Some((5.71, 1.47))),
+        ("t05", "human", "t00\", \"t01", "", 0.0, None),
+        (
+            "t06",
+            "both",
+            "t01\", \"t02",
+            "shared_storage\", \"near_plate",
+            0.4,
+            Some((4.95, 1.85)),
+        ),
+        (
+            "t07",
+            "robot",
+            "t02\", \"t03",
+            "near_plate",
+            0.0,
+            Some((3.99, 2.55)),
+        ),
+        ("t08", "human", "t03\", \"t04", "", 0.0, None),
+    ];
+    let mut text = String::from(
+        r#"version = 1
+name = "wall, near_plate"
+agents = ["robot", "human"]
+resources = ["assembly_area", "shared_storage", "near_plate"]
+[defaults]
+resources = { preparation = [], execution = ["assembly_area", "near_plate"], completion = ["near_plate"] }
+"#,
+    );
+    for (id, agents, after, prep, reject, robot) in tasks {
+        let agents = match agents {
+            "both" => r#"["robot", "human"]"#,
+            "robot" => r#"["robot"]"#,
+            _ => r#"["human"]"#,
+        };
+        text += &format!("[[task]]\nid = \"{id}\"\nagents = {agents}\n");
+        if !after.is_empty() {
+            text += &format!("after = [\"{after}\"]\n");
+        }
+        if !prep.is_empty() {
+            text += &format!("resources = {{ preparation = [\"{prep}\"] }}\n");
+        }
+        if reject > 0.0 {
+            text += &format!("reject = {{ human = {reject} }}\n");
+        }
+        if let Some((p, e)) = robot {
+            text += &format!(
+                "[task.duration.robot]\npreparation = {p}\nexecution = {e}\ncompletion = 0.0\n"
+            );
+        }
+        if !agents.contains("robot") || agents.contains("human") {
+            text += human;
+        }
+    }
+    let ts = tandem_core::task::parse(&text, "wall-near-plate.toml").expect("a valid file");
+    let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
+    let first = optimal(&problem);
+    let settings = SolveSettings {
+        time_limit: Duration::from_secs(10),
+        incumbent: first.schedule.clone(),
+        ..Default::default()
+    };
+    let again = CpSolver.solve(&problem, &settings);
+    check(&problem, &again);
+    assert_eq!(again.status, Status::Optimal);
+    assert_eq!(again.objective, first.objective);
+}

@@ -624,7 +624,17 @@ impl Solver for CpSolver {
         match build(problem, incumbent.as_ref().map(|(_, o)| *o), deadline) {
             Err(Stop::Infeasible) => proven_nothing_better(&mut out),
             Err(Stop::OutOfTime) => {}
-            Ok(built) => self.search(problem, built, deadline, &mut out, proven_nothing_better),
+            Ok(built) => {
+                let seeded = incumbent.is_some();
+                self.search(
+                    problem,
+                    built,
+                    deadline,
+                    seeded,
+                    &mut out,
+                    proven_nothing_better,
+                )
+            }
         }
         if let Some(s) = &out.schedule {
             debug_assert_eq!(
@@ -649,6 +659,7 @@ impl CpSolver {
         problem: &Problem,
         mut built: Built,
         deadline: Instant,
+        seeded: bool,
         out: &mut Solution,
         proven_nothing_better: impl Fn(&mut Solution),
     ) {
@@ -675,23 +686,31 @@ impl CpSolver {
                 .collect(),
         };
         let objective = map.get(&mut slv, built.objective);
-        // Earliest start first gives a list schedule quickly; the SAT search takes over after.
-        let starts: Vec<_> = built
-            .tasks
-            .iter()
-            .zip(&readout.x)
-            .filter(|(t, _)| t.kind != Kind::Fixed)
-            .map(|(_, &x)| x)
-            .collect();
-        IntBrancher::new_in(
-            &mut slv,
-            starts,
-            DecisionSelection::Smallest,
-            DomainSelection::IndomainMin,
-        );
-        // Alternating with the SAT heuristic (measured on random 20-40 task jobs) proves optimality
-        // far more often than the list-schedule brancher alone.
-        slv.set_search_strategy(SearchStrategy::Interleaved(SwitchTrigger::Conflicts(500)));
+        if seeded {
+            // An incumbent bounds the objective from the root, and what is left is to beat or
+            // refute it: the SAT search alone. With the brancher's decisions as well, huub 100.1
+            // crashed (SIGSEGV in CaDiCaL's conflict analysis) refuting an optimal incumbent;
+            // tests/cp.rs has that job (`an_optimal_incumbent_of_a_job_with_a_plate_zone_...`).
+            slv.set_search_strategy(SearchStrategy::Sat);
+        } else {
+            // Earliest start first gives a list schedule quickly; the SAT search takes over after.
+            let starts: Vec<_> = built
+                .tasks
+                .iter()
+                .zip(&readout.x)
+                .filter(|(t, _)| t.kind != Kind::Fixed)
+                .map(|(_, &x)| x)
+                .collect();
+            IntBrancher::new_in(
+                &mut slv,
+                starts,
+                DecisionSelection::Smallest,
+                DomainSelection::IndomainMin,
+            );
+            // Alternating with the SAT heuristic (measured on random 20-40 task jobs) proves
+            // optimality far more often than the list-schedule brancher alone.
+            slv.set_search_strategy(SearchStrategy::Interleaved(SwitchTrigger::Conflicts(500)));
+        }
         slv.set_terminate_callback(Some(move || {
             if Instant::now() >= deadline {
                 TerminationSignal::Terminate
