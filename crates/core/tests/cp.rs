@@ -277,6 +277,28 @@ fn optimal_incumbent_is_proven() {
     assert_eq!(again.stats.solutions, 0);
 }
 
+/// The executive re-plans with its last plan as the incumbent, so refuting an optimal one is
+/// the common case: over random jobs whose storage is shared by preparations and completions,
+/// it comes back proven and unchanged.
+#[test]
+fn optimal_incumbents_of_random_jobs_are_proven() {
+    // Seed 484 crashed a model bounded by at most the incumbent's value.
+    for seed in (0..100).chain([484]) {
+        let ts = random_set(8 + (seed % 5) as usize, 100 + seed);
+        let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
+        let first = optimal(&problem);
+        let settings = SolveSettings {
+            time_limit: Duration::from_secs(10),
+            incumbent: first.schedule.clone(),
+            ..Default::default()
+        };
+        let again = CpSolver.solve(&problem, &settings);
+        check(&problem, &again);
+        assert_eq!(again.status, Status::Optimal, "seed {seed}");
+        assert_eq!(again.objective, first.objective, "seed {seed}");
+    }
+}
+
 #[test]
 fn small_random_instances_are_solved_to_optimality() {
     for seed in 0..6 {
@@ -501,8 +523,8 @@ fn replanning_an_observed_optimal_plan_keeps_its_objective() {
 /// every execution and completion: the plate and the space around it. A resource shared by
 /// preparations and completions is the CP model's (the exact search leaves such pairs' order
 /// open), and an executive re-plans with its last plan as the incumbent. Refuting this
-/// optimal incumbent crashed huub's search (SIGSEGV in CaDiCaL's conflict analysis) while the
-/// list-schedule brancher ran beside the SAT heuristic.
+/// optimal incumbent crashed huub's search (SIGSEGV in CaDiCaL's conflict analysis) when the
+/// model bounded the objective by it.
 #[test]
 fn an_optimal_incumbent_of_a_job_with_a_plate_zone_is_proven() {
     let human = r#"[task.duration.human]

@@ -140,11 +140,7 @@ fn completion_start(task: &ProblemTask, var: &TaskVar, now: i64) -> IntLinearExp
 /// Builds the model: decision variables, then each constraint family in turn (no overlap per
 /// agent and resource, precedence, objective). Every step posts to one [`Model`] in a fixed
 /// order, so the solver sees the same model (and searches the same way) on every call.
-fn build(
-    problem: &Problem,
-    objective_below: Option<i64>,
-    deadline: Instant,
-) -> Result<Built, Stop> {
+fn build(problem: &Problem, deadline: Instant) -> Result<Built, Stop> {
     let mut b = ModelBuilder {
         problem,
         now: problem.now,
@@ -159,7 +155,7 @@ fn build(
     let (ends, objective_terms) = b.task_ends(&tasks)?;
     let makespan = b.model.new_int_decision(0..=b.horizon.max(0));
     b.post_energy_cuts(&intervals, makespan)?;
-    let objective = b.post_objective(ends, objective_terms, makespan, objective_below)?;
+    let objective = b.post_objective(ends, objective_terms, makespan)?;
     b.check_time()?;
     Ok(Built {
         model: b.model,
@@ -403,13 +399,12 @@ impl ModelBuilder<'_> {
     }
 
     /// Objective: makespan * SCALE + sum of penalty * task length, within the root bound and
-    /// the worst case, and below the incumbent's value when there is one.
+    /// the worst case.
     fn post_objective(
         &mut self,
         ends: Vec<View<i64>>,
         mut objective_terms: IntLinearExp,
         makespan: View<i64>,
-        objective_below: Option<i64>,
     ) -> Result<View<i64>, Stop> {
         let (problem, horizon) = (self.problem, self.horizon);
         let model = &mut self.model;
@@ -439,17 +434,9 @@ impl ModelBuilder<'_> {
         if lower > upper {
             return Err(Stop::Infeasible);
         }
-        // An incumbent at the root bound is optimal already. Said as a constraint, it would
-        // leave the objective an empty domain, on which huub's lowering panics.
-        if objective_below.is_some_and(|bound| bound <= lower) {
-            return Err(Stop::Infeasible);
-        }
         let objective = model.new_int_decision(lower..=upper);
         objective_terms += sum([(makespan, OBJECTIVE_SCALE)]);
         model.linear(objective).eq(objective_terms).post()?;
-        if let Some(bound) = objective_below {
-            model.linear(objective).lt(bound).post()?;
-        }
         Ok(objective)
     }
 }
@@ -621,19 +608,18 @@ impl Solver for CpSolver {
             }
         };
 
-        match build(problem, incumbent.as_ref().map(|(_, o)| *o), deadline) {
-            Err(Stop::Infeasible) => proven_nothing_better(&mut out),
-            Err(Stop::OutOfTime) => {}
-            Ok(built) => {
-                let seeded = incumbent.is_some();
-                self.search(
-                    problem,
-                    built,
-                    deadline,
-                    seeded,
-                    &mut out,
-                    proven_nothing_better,
-                )
+        // The incumbent does not bound the model: huub 100.1 crashed (a segmentation fault in
+        // CaDiCaL's conflict analysis) on jobs of tests/cp.rs whose objective was bounded by an
+        // optimal incumbent, below it or at most it. The search runs as without one, and its
+        // schedules replace the incumbent only where they beat it. One at the root bound is
+        // optimal already.
+        if incumbent.as_ref().is_some_and(|(_, o)| *o <= root) {
+            proven_nothing_better(&mut out);
+        } else {
+            match build(problem, deadline) {
+                Err(Stop::Infeasible) => proven_nothing_better(&mut out),
+                Err(Stop::OutOfTime) => {}
+                Ok(built) => self.search(problem, built, deadline, &mut out, proven_nothing_better),
             }
         }
         if let Some(s) = &out.schedule {
@@ -659,7 +645,6 @@ impl CpSolver {
         problem: &Problem,
         mut built: Built,
         deadline: Instant,
-        seeded: bool,
         out: &mut Solution,
         proven_nothing_better: impl Fn(&mut Solution),
     ) {
@@ -686,31 +671,23 @@ impl CpSolver {
                 .collect(),
         };
         let objective = map.get(&mut slv, built.objective);
-        if seeded {
-            // An incumbent bounds the objective from the root, and what is left is to beat or
-            // refute it: the SAT search alone. With the brancher's decisions as well, huub 100.1
-            // crashed (SIGSEGV in CaDiCaL's conflict analysis) refuting an optimal incumbent;
-            // tests/cp.rs has that job (`an_optimal_incumbent_of_a_job_with_a_plate_zone_...`).
-            slv.set_search_strategy(SearchStrategy::Sat);
-        } else {
-            // Earliest start first gives a list schedule quickly; the SAT search takes over after.
-            let starts: Vec<_> = built
-                .tasks
-                .iter()
-                .zip(&readout.x)
-                .filter(|(t, _)| t.kind != Kind::Fixed)
-                .map(|(_, &x)| x)
-                .collect();
-            IntBrancher::new_in(
-                &mut slv,
-                starts,
-                DecisionSelection::Smallest,
-                DomainSelection::IndomainMin,
-            );
-            // Alternating with the SAT heuristic (measured on random 20-40 task jobs) proves
-            // optimality far more often than the list-schedule brancher alone.
-            slv.set_search_strategy(SearchStrategy::Interleaved(SwitchTrigger::Conflicts(500)));
-        }
+        // Earliest start first gives a list schedule quickly; the SAT search takes over after.
+        let starts: Vec<_> = built
+            .tasks
+            .iter()
+            .zip(&readout.x)
+            .filter(|(t, _)| t.kind != Kind::Fixed)
+            .map(|(_, &x)| x)
+            .collect();
+        IntBrancher::new_in(
+            &mut slv,
+            starts,
+            DecisionSelection::Smallest,
+            DomainSelection::IndomainMin,
+        );
+        // Alternating with the SAT heuristic (measured on random 20-40 task jobs) proves optimality
+        // far more often than the list-schedule brancher alone.
+        slv.set_search_strategy(SearchStrategy::Interleaved(SwitchTrigger::Conflicts(500)));
         slv.set_terminate_callback(Some(move || {
             if Instant::now() >= deadline {
                 TerminationSignal::Terminate
@@ -721,11 +698,17 @@ impl CpSolver {
 
         let mut best: Option<(Schedule, i64)> = None;
         let mut improving = 0u64;
+        // The model does not know the incumbent, so a schedule no better is not taken: the
+        // incumbent (the executive's last plan) stays unless something beats it.
+        let to_beat = out.objective;
         let (status, _) = slv
             .solve()
             .on_solution(|sol| {
-                let schedule = readout.schedule(problem, &built.tasks, sol);
                 let value = objective.val(sol);
+                if to_beat.is_some_and(|b| value >= b) {
+                    return;
+                }
+                let schedule = readout.schedule(problem, &built.tasks, sol);
                 debug_assert_eq!(
                     validate(problem, &schedule).map(|ev| ev.objective),
                     Ok(value)
@@ -745,7 +728,8 @@ impl CpSolver {
             out.status = Status::Feasible;
         }
         match status {
-            // Complete: the last solution is optimal. Unsatisfiable: nothing below the incumbent.
+            // Complete: the last solution is optimal, and when it did not beat the incumbent,
+            // the incumbent is. Unsatisfiable: no schedule at all.
             HuubStatus::Complete | HuubStatus::Unsatisfiable => proven_nothing_better(out),
             HuubStatus::Satisfied | HuubStatus::Unknown => {}
         }
