@@ -264,17 +264,24 @@ fn preparing_task_blocked_by_unstarted_predecessor_is_infeasible() {
 fn optimal_incumbent_is_proven() {
     let ts = random_set(8, 3);
     let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
-    let first = optimal(&problem);
+    let again = incumbent_proven(&problem);
+    assert_eq!(again.stats.solutions, 0);
+}
+
+/// Solves `problem` to optimality, then again with that optimum as the incumbent, which must
+/// come back proven optimal with the same objective (the second solve is returned).
+fn incumbent_proven(problem: &Problem) -> Solution {
+    let first = optimal(problem);
     let settings = SolveSettings {
         time_limit: Duration::from_secs(10),
         incumbent: first.schedule.clone(),
         ..Default::default()
     };
-    let again = CpSolver.solve(&problem, &settings);
-    check(&problem, &again);
+    let again = CpSolver.solve(problem, &settings);
+    check(problem, &again);
     assert_eq!(again.status, Status::Optimal);
     assert_eq!(again.objective, first.objective);
-    assert_eq!(again.stats.solutions, 0);
+    again
 }
 
 /// The executive re-plans with its last plan as the incumbent, so refuting an optimal one is
@@ -285,17 +292,7 @@ fn optimal_incumbents_of_random_jobs_are_proven() {
     // Seed 484 crashed a model bounded by at most the incumbent's value.
     for seed in (0..100).chain([484]) {
         let ts = random_set(8 + (seed % 5) as usize, 100 + seed);
-        let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
-        let first = optimal(&problem);
-        let settings = SolveSettings {
-            time_limit: Duration::from_secs(10),
-            incumbent: first.schedule.clone(),
-            ..Default::default()
-        };
-        let again = CpSolver.solve(&problem, &settings);
-        check(&problem, &again);
-        assert_eq!(again.status, Status::Optimal, "seed {seed}");
-        assert_eq!(again.objective, first.objective, "seed {seed}");
+        incumbent_proven(&Problem::new(&ts, &params(1.0)).expect("valid problem"));
     }
 }
 
@@ -608,15 +605,5 @@ resources = { preparation = [], execution = ["assembly_area", "near_plate"], com
         }
     }
     let ts = tandem_core::task::parse(&text, "wall-near-plate.toml").expect("a valid file");
-    let problem = Problem::new(&ts, &params(1.0)).expect("valid problem");
-    let first = optimal(&problem);
-    let settings = SolveSettings {
-        time_limit: Duration::from_secs(10),
-        incumbent: first.schedule.clone(),
-        ..Default::default()
-    };
-    let again = CpSolver.solve(&problem, &settings);
-    check(&problem, &again);
-    assert_eq!(again.status, Status::Optimal);
-    assert_eq!(again.objective, first.objective);
+    incumbent_proven(&Problem::new(&ts, &params(1.0)).expect("valid problem"));
 }

@@ -121,16 +121,22 @@ pub fn out_of_reach(
 ) -> Result<Vec<(usize, OutOfReach)>, TwinError> {
     let mut cell = Cell::new(&RobotModel::panda(), set, CellLayout::default(), config.dt)?;
     let arm = crate::sim_arm::SimArm::new(&mut cell, config.skills.home)?;
-    let mut skills = RobotSkills::new(
+    let mut skills = skills_for(arm, set, config);
+    Ok((0..set.blocks.len())
+        .filter_map(|b| skills.check_reach(b).err().map(|e| (b, e)))
+        .collect())
+}
+
+/// The robot's skills on `arm` for the blocks of `set`, their random state seeded by the
+/// episode's seed.
+fn skills_for<A: CellArm>(arm: A, set: &TaskSet, config: &TwinConfig) -> RobotSkills<A> {
+    RobotSkills::new(
         arm,
         set.blocks.clone(),
         config.skills.clone(),
         config.dt,
         config.seed ^ 0x005e_ed1c,
-    );
-    Ok((0..set.blocks.len())
-        .filter_map(|b| skills.check_reach(b).err().map(|e| (b, e)))
-        .collect())
+    )
 }
 
 /// The job as the episode plans it, and its agents: a robot-only episode plans a one-agent
@@ -233,13 +239,7 @@ impl<'a, A: CellArm> Episode<'a, A> {
         let arm = make_arm(&mut cell, config.skills.home)?;
         // Built with the hand open, so the fingers' reach is their largest.
         let speed_bound = SpeedBound::new(&cell, kinematics::Arm::panda());
-        let mut skills = RobotSkills::new(
-            arm,
-            set.blocks.clone(),
-            config.skills.clone(),
-            config.dt,
-            config.seed ^ 0x005e_ed1c,
-        );
+        let mut skills = skills_for(arm, &set, config);
         for task in set.tasks.iter().filter(|t| t.option_for(robot).is_some()) {
             if let Some(block) = task.block {
                 // Said with the file's position, not the episode's jittered one.
