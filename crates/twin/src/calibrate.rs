@@ -165,16 +165,10 @@ fn without(mut set: TaskSet, tasks: &[usize], blocks: &[usize]) -> TaskSet {
     };
     let task_to = renumber(tasks, set.tasks.len());
     let block_to = renumber(blocks, set.blocks.len());
-    let mut i = 0;
-    set.tasks.retain(|_| {
-        i += 1;
-        task_to[i - 1].is_some()
-    });
-    let mut i = 0;
-    set.blocks.retain(|_| {
-        i += 1;
-        block_to[i - 1].is_some()
-    });
+    let mut kept = task_to.iter().map(Option::is_some);
+    set.tasks.retain(|_| kept.next() == Some(true));
+    let mut kept = block_to.iter().map(Option::is_some);
+    set.blocks.retain(|_| kept.next() == Some(true));
     for task in &mut set.tasks {
         task.after = task.after.iter().filter_map(|&p| task_to[p]).collect();
         task.block = task.block.and_then(|b| block_to[b]);
@@ -267,15 +261,20 @@ mod tests {
 
     #[test]
     fn tasks_taken_out_leave_the_rest_renumbered_and_their_edges_gone() {
-        let text = std::fs::read_to_string(crate::repo_root().join("tasks/wall.toml")).unwrap();
-        let set = tandem_core::task::parse(&text, "wall.toml").unwrap();
+        let text = std::fs::read_to_string(crate::repo_root().join("tasks/wall.toml"))
+            .expect("tasks/wall.toml");
+        let set = tandem_core::task::parse(&text, "wall.toml").expect("the shipped wall");
         // t02 out with b02 kept (it lies on its goal); t05 out with b05.
         let out = without(set.clone(), &[2, 5], &[5]);
         let ids: Vec<&str> = out.tasks.iter().map(|t| t.id.as_str()).collect();
         assert_eq!(ids, ["t00", "t01", "t03", "t04", "t06", "t07", "t08"]);
         let id = |i: usize| out.tasks[i].id.as_str();
         let after = |task: &str| -> Vec<&str> {
-            let t = out.tasks.iter().find(|t| t.id == task).unwrap();
+            let t = out
+                .tasks
+                .iter()
+                .find(|t| t.id == task)
+                .expect("a kept task");
             t.after.iter().map(|&p| id(p)).collect()
         };
         assert_eq!(after("t06"), ["t01"]);
@@ -283,8 +282,12 @@ mod tests {
         assert_eq!(after("t08"), ["t03", "t04"]);
         assert_eq!(out.blocks.len(), 8);
         for task in &out.tasks {
-            let original = set.tasks.iter().find(|t| t.id == task.id).unwrap();
-            let block = |s: &TaskSet, b: Option<usize>| s.blocks[b.unwrap()].id.clone();
+            let original = set
+                .tasks
+                .iter()
+                .find(|t| t.id == task.id)
+                .expect("in the wall");
+            let block = |s: &TaskSet, b: Option<usize>| s.blocks[b.expect("a block")].id.clone();
             assert_eq!(block(&out, task.block), block(&set, original.block));
         }
     }
