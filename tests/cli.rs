@@ -557,7 +557,10 @@ fn method_settings_out_of_range_are_refused() {
             "estimate q 100 is out of range [0.1, 99.9] %",
         ),
         ("cobos:rollout=-1", "rollout=-1 is not a whole number"),
-        ("cobos:hold=maybe", "hold=maybe is not true, false or area"),
+        (
+            "cobos:hold=maybe",
+            "hold=maybe is not true, false, area or rollout",
+        ),
     ] {
         let out = tandem_in(Path::new(ROOT), &["simulate", "case:1", "--method", method]);
         refused(&out, &[&format!("method \"{method}\""), phrase]);

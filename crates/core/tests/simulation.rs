@@ -324,3 +324,50 @@ fn the_oracle_that_keeps_the_plans_turns_realises_the_optimum() {
     }
     assert!(early_above > 0, "early starts never cost anything here");
 }
+
+/// `cobos` holds a task back when its rollout's samples say that keeping a coworker's turn in
+/// the area pays (`hold=rollout`, the default). On the cases where the area is what is shared,
+/// that beats starting every task early (`hold=false`), and every episode stays physically
+/// consistent.
+#[test]
+fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
+    let mut totals = [0.0f64; 2];
+    let mut differ = 0;
+    for case in [1u8, 3] {
+        for dist in 0..4u64 {
+            let set = generate::case(case, dist).expect("case");
+            let tag = draws::case_scenario(case, dist);
+            let world = WorldConfig {
+                priority: methods::human_first(&set),
+                ..Default::default()
+            };
+            for schedule in 0..5u64 {
+                let scenario = Scenario::draw(
+                    &set,
+                    tag,
+                    Seeds::paper(dist, schedule, 0),
+                    false,
+                    Response::Paper,
+                );
+                let mut makespans = [0.0f64; 2];
+                for (i, method) in ["cobos", "cobos:hold=false"].iter().enumerate() {
+                    let policy = methods::build(method, &scenario, methods::Budget::default())
+                        .expect("method");
+                    let e = sim::run(&scenario, policy, &world).expect("the episode completes");
+                    check_physics(&scenario, &e.actual);
+                    makespans[i] = e.makespan;
+                }
+                differ += usize::from(makespans[0] != makespans[1]);
+                totals[0] += makespans[0];
+                totals[1] += makespans[1];
+            }
+        }
+    }
+    assert!(differ > 0, "the rollout never held a task back");
+    assert!(
+        totals[0] < totals[1],
+        "held {} against early {}",
+        totals[0],
+        totals[1]
+    );
+}

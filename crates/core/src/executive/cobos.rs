@@ -102,6 +102,21 @@ pub enum Hold {
     /// Hold a task back only while, by the estimates, starting it now would put its execution
     /// over that of a coworker's task that the plan runs first and that has not started.
     Area,
+    /// With [`Dispatch::Rollout`] (otherwise the same as `Never`): waiting for the plan's
+    /// start of the agent's next task is one more candidate, scored in the same sampled
+    /// futures as starting a task now. Waiting is laid out in the plan's order, so the
+    /// coworker's earlier turns are kept; a start now is laid out as the world runs it, the
+    /// started task taking its turn first. It holds back only where the samples, not one
+    /// guess of the durations, say that the turn is worth more than the early start.
+    Rollout,
+}
+
+/// What an idle agent does now.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Pick {
+    Start(TaskIdx),
+    /// Nothing yet: decide again at this time (seconds), the plan's start of its next task.
+    Wait(f64),
 }
 
 /// Where the CoBOS authors' planner (their overlap_method.py) departs from our spec's model.
@@ -418,7 +433,8 @@ impl Cobos {
             .min_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
     }
 
-    /// [`Dispatch::Rollout`]: the candidate with the best mean sampled makespan.
+    /// [`Dispatch::Rollout`]: the candidate with the best mean sampled objective, or, with
+    /// [`Hold::Rollout`], waiting for the plan's start of the first one when that is better.
     fn rollout_pick(
         &mut self,
         job: &JobState,
@@ -427,7 +443,7 @@ impl Cobos {
         samples: usize,
         max_candidates: usize,
         margin: f64,
-    ) -> Option<TaskIdx> {
+    ) -> Option<Pick> {
         let plan = self.schedule.as_ref()?;
         let mut candidates: Vec<TaskIdx> = (0..plan.tasks.len())
             .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
@@ -435,13 +451,18 @@ impl Cobos {
             .collect();
         candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
         candidates.truncate(max_candidates.max(1));
-        if candidates.len() <= 1 {
-            return candidates.first().copied();
+        let tick = self.config.params.tick;
+        let first = *candidates.first()?;
+        let planned_start = plan.tasks[first].start as f64 * tick;
+        let may_wait = self.config.hold == Hold::Rollout && planned_start > job.now() + 1e-9;
+        if candidates.len() <= 1 && !may_wait {
+            return Some(Pick::Start(first));
         }
         let planning = Cobos::planning_set(job);
-        let tick = self.config.params.tick;
         let frozen = job.frozen(tick);
-        let mut score = vec![0i64; candidates.len()];
+        // Each alternative's summed objective: the candidates, then waiting.
+        let alternatives = candidates.len() + usize::from(may_wait);
+        let mut score = vec![0i64; alternatives];
         for _ in 0..samples {
             let mut table: Vec<Vec<[f64; 3]>> = planning
                 .tasks
@@ -475,7 +496,17 @@ impl Cobos {
                 estimate: Estimate::Seconds(table),
                 ..self.config.params.clone()
             };
-            let base = Problem::with_frozen(&planning, &params, &frozen).ok()?;
+            let mut base = Problem::with_frozen(&planning, &params, &frozen).ok()?;
+            // The futures are laid out as the world runs them: a task is handed over only once
+            // its predecessors have started.
+            base.start_after_predecessors = true;
+            let objective = |p: &Problem, s: Option<Schedule>| match s {
+                Some(s) => validate(p, &s).map_or(i64::MAX / 1024, |e| e.objective),
+                None => i64::MAX / 1024,
+            };
+            if may_wait {
+                score[candidates.len()] += objective(&base, repair::serial(&base, Some(plan)));
+            }
             for (i, &c) in candidates.iter().enumerate() {
                 let mut p = base.clone();
                 p.tasks[c].observed = Some(Observed {
@@ -485,17 +516,22 @@ impl Cobos {
                     completion_start: None,
                     end: None,
                 });
-                let serial = repair::serial(&p, Some(plan));
-                score[i] += match serial {
-                    Some(s) => validate(&p, &s).map_or(i64::MAX / 1024, |e| e.objective),
-                    None => i64::MAX / 1024,
-                };
+                score[i] += objective(&p, repair::serial(&p, Some(plan)));
             }
         }
-        let best = (0..candidates.len()).min_by_key(|&i| (score[i], i))?;
-        // Candidate 0 is the plan's own choice.
-        let gain = (score[0] - score[best]) as f64 / (samples as f64 * OBJECTIVE_SCALE as f64);
-        Some(candidates[if gain > margin { best } else { 0 }])
+        // Candidate 0 is the plan's own choice: another, or waiting, must beat it by more than
+        // the margin (mean ticks over the same samples).
+        let best = (1..alternatives)
+            .min_by_key(|&i| (score[i], i))
+            .filter(|&i| {
+                (score[0] - score[i]) as f64 / (samples as f64 * OBJECTIVE_SCALE as f64) > margin
+            })
+            .unwrap_or(0);
+        Some(if best == candidates.len() {
+            Pick::Wait(planned_start)
+        } else {
+            Pick::Start(candidates[best])
+        })
     }
 
     /// Without a plan: the shortest available task (the fallback of last resort).
@@ -564,17 +600,27 @@ impl Policy for Cobos {
             }
             let pick = match self.schedule {
                 Some(_) => match self.config.dispatch {
-                    Dispatch::FirstAvailable => self.next_in_plan(job, agent, &taken),
+                    Dispatch::FirstAvailable => {
+                        self.next_in_plan(job, agent, &taken).map(Pick::Start)
+                    }
                     Dispatch::Rollout {
                         samples,
                         candidates,
                         margin,
                     } => self.rollout_pick(job, agent, &taken, samples, candidates, margin),
                 },
-                None => Cobos::greedy_pick(job, agent, &taken),
+                None => Cobos::greedy_pick(job, agent, &taken).map(Pick::Start),
             };
-            if let Some(task) = pick {
-                if self.config.hold != Hold::Never
+            let task = match pick {
+                Some(Pick::Start(task)) => Some(task),
+                Some(Pick::Wait(until)) => {
+                    holds.push(until);
+                    continue;
+                }
+                None => None,
+            };
+            if let Some(task) = task {
+                if matches!(self.config.hold, Hold::Plan | Hold::Area)
                     && let Some(plan) = &self.schedule
                 {
                     let start = plan.tasks[task].start as f64 * self.config.params.tick;

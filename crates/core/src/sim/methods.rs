@@ -11,8 +11,8 @@
 //! `cobos:estimate=mean:lambda=0.5:overrun=false:rollout=16:margin=2:hold=false` (estimate
 //! `mean`, `sample`, `qNN`, a quantile in percent, or `truth`; `rollout=0` is the paper's
 //! dispatch; `hold=true` starts no task before the plan's start for it, `hold=area` only one
-//! that would take the area's turn of a coworker's task, see
-//! [`Hold`](crate::executive::cobos::Hold)). `estimate=truth` plans
+//! that would take the area's turn of a coworker's task, `hold=rollout` (the default) when the
+//! rollout's samples say waiting pays, see [`Hold`](crate::executive::cobos::Hold)). `estimate=truth` plans
 //! on the episode's realised durations: an oracle no cell can run, there to measure what
 //! knowing the durations is worth. Each number
 //! has its range in [`crate::limits`]: lambda [`LAMBDA`](crate::limits::LAMBDA), rollout
@@ -68,7 +68,8 @@ pub enum Method {
 
 /// Our `cobos` defaults, chosen by the numbers in the README's study section: plan on the
 /// mixture means with the rejection term (lambda 1), re-plan on overruns, and dispatch by an
-/// 8-sample rollout that overrules the plan's next task for a mean gain of over one tick.
+/// 8-sample rollout that overrules the plan's next task, or holds it back until the plan's
+/// start, for a mean gain of over one tick.
 pub fn improved() -> Method {
     Method::Cobos {
         estimate: PlanEstimate::Mean,
@@ -76,7 +77,7 @@ pub fn improved() -> Method {
         overrun: true,
         rollout: 8,
         margin: 1.0,
-        hold: Hold::Never,
+        hold: Hold::Rollout,
     }
 }
 
@@ -93,7 +94,7 @@ pub fn paper() -> Method {
 }
 
 /// The method names and settings, for messages.
-const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area)";
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout)";
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum UnknownMethod {
@@ -159,9 +160,10 @@ impl Method {
                         "false" => Hold::Never,
                         "true" => Hold::Plan,
                         "area" => Hold::Area,
+                        "rollout" => Hold::Rollout,
                         _ => {
                             return Err(setting_error(format!(
-                                "hold={value} is not true, false or area"
+                                "hold={value} is not true, false, area or rollout"
                             )));
                         }
                     }
