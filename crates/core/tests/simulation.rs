@@ -364,6 +364,29 @@ fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
         }
     }
     assert!(differ > 0, "the rollout never held a task back");
+    // Without a rollout there is nothing to hold by: the setting changes nothing.
+    let set = generate::case(1, 0).expect("case 1");
+    let scenario = Scenario::draw(
+        &set,
+        draws::case_scenario(1, 0),
+        Seeds::paper(0, 3, 0),
+        false,
+        Response::Paper,
+    );
+    let world = WorldConfig {
+        priority: methods::human_first(&set),
+        ..Default::default()
+    };
+    let actual = |method: &str| {
+        let policy = methods::build(method, &scenario, methods::Budget::default()).expect("method");
+        sim::run(&scenario, policy, &world)
+            .expect("completes")
+            .actual
+    };
+    assert_eq!(
+        actual("cobos:rollout=0:hold=rollout"),
+        actual("cobos:rollout=0:hold=false")
+    );
     assert!(
         totals[0] < totals[1],
         "held {} against early {}",
