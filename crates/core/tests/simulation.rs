@@ -325,6 +325,27 @@ fn the_oracle_that_keeps_the_plans_turns_realises_the_optimum() {
     assert!(early_above > 0, "early starts never cost anything here");
 }
 
+/// One episode of the paper's case `case` (dist seed `dist`, schedule seed `schedule`, sim
+/// seed 0, det_job false) under `method`, its physics checked.
+fn case_episode(case: u8, dist: u64, schedule: u64, method: &str) -> sim::Episode {
+    let set = generate::case(case, dist).expect("case");
+    let scenario = Scenario::draw(
+        &set,
+        draws::case_scenario(case, dist),
+        Seeds::paper(dist, schedule, 0),
+        false,
+        Response::Paper,
+    );
+    let world = WorldConfig {
+        priority: methods::human_first(&set),
+        ..Default::default()
+    };
+    let policy = methods::build(method, &scenario, methods::Budget::default()).expect("method");
+    let e = sim::run(&scenario, policy, &world).expect("the episode completes");
+    check_physics(&scenario, &e.actual);
+    e
+}
+
 /// `cobos` holds a task back when its rollout's samples say that keeping a coworker's turn in
 /// the area pays (`hold=rollout`, the default). On the cases where the area is what is shared,
 /// that beats starting every task early (`hold=false`), and every episode stays physically
@@ -335,62 +356,25 @@ fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
     let mut differ = 0;
     for case in [1u8, 3] {
         for dist in 0..4u64 {
-            let set = generate::case(case, dist).expect("case");
-            let tag = draws::case_scenario(case, dist);
-            let world = WorldConfig {
-                priority: methods::human_first(&set),
-                ..Default::default()
-            };
             for schedule in 0..5u64 {
-                let scenario = Scenario::draw(
-                    &set,
-                    tag,
-                    Seeds::paper(dist, schedule, 0),
-                    false,
-                    Response::Paper,
-                );
-                let mut makespans = [0.0f64; 2];
-                for (i, method) in ["cobos", "cobos:hold=false"].iter().enumerate() {
-                    let policy = methods::build(method, &scenario, methods::Budget::default())
-                        .expect("method");
-                    let e = sim::run(&scenario, policy, &world).expect("the episode completes");
-                    check_physics(&scenario, &e.actual);
-                    makespans[i] = e.makespan;
-                }
-                differ += usize::from(makespans[0] != makespans[1]);
-                totals[0] += makespans[0];
-                totals[1] += makespans[1];
+                let held = case_episode(case, dist, schedule, "cobos").makespan;
+                let early = case_episode(case, dist, schedule, "cobos:hold=false").makespan;
+                differ += usize::from(held != early);
+                totals[0] += held;
+                totals[1] += early;
             }
         }
     }
     assert!(differ > 0, "the rollout never held a task back");
-    // Without a rollout there is nothing to hold by: the setting changes nothing.
-    let set = generate::case(1, 0).expect("case 1");
-    let scenario = Scenario::draw(
-        &set,
-        draws::case_scenario(1, 0),
-        Seeds::paper(0, 3, 0),
-        false,
-        Response::Paper,
-    );
-    let world = WorldConfig {
-        priority: methods::human_first(&set),
-        ..Default::default()
-    };
-    let actual = |method: &str| {
-        let policy = methods::build(method, &scenario, methods::Budget::default()).expect("method");
-        sim::run(&scenario, policy, &world)
-            .expect("completes")
-            .actual
-    };
-    assert_eq!(
-        actual("cobos:rollout=0:hold=rollout"),
-        actual("cobos:rollout=0:hold=false")
-    );
     assert!(
         totals[0] < totals[1],
         "held {} against early {}",
         totals[0],
         totals[1]
+    );
+    // Without a rollout there is nothing to hold by: the setting changes nothing.
+    assert_eq!(
+        case_episode(1, 0, 3, "cobos:rollout=0:hold=rollout").actual,
+        case_episode(1, 0, 3, "cobos:rollout=0:hold=false").actual
     );
 }

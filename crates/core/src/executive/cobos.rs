@@ -463,6 +463,10 @@ impl Cobos {
         // Each alternative's summed objective: the candidates, then waiting.
         let alternatives = candidates.len() + usize::from(may_wait);
         let mut score = vec![0i64; alternatives];
+        let objective = |p: &Problem, s: Option<Schedule>| match s {
+            Some(s) => validate(p, &s).map_or(i64::MAX / 1024, |e| e.objective),
+            None => i64::MAX / 1024,
+        };
         for _ in 0..samples {
             let mut table: Vec<Vec<[f64; 3]>> = planning
                 .tasks
@@ -500,10 +504,6 @@ impl Cobos {
             // The futures are laid out as the world runs them: a task is handed over only once
             // its predecessors have started.
             base.start_after_predecessors = true;
-            let objective = |p: &Problem, s: Option<Schedule>| match s {
-                Some(s) => validate(p, &s).map_or(i64::MAX / 1024, |e| e.objective),
-                None => i64::MAX / 1024,
-            };
             if may_wait {
                 score[candidates.len()] += objective(&base, repair::serial(&base, Some(plan)));
             }
@@ -611,15 +611,11 @@ impl Policy for Cobos {
                 },
                 None => Cobos::greedy_pick(job, agent, &taken).map(Pick::Start),
             };
-            let task = match pick {
-                Some(Pick::Start(task)) => Some(task),
-                Some(Pick::Wait(until)) => {
-                    holds.push(until);
-                    continue;
-                }
-                None => None,
-            };
-            if let Some(task) = task {
+            if let Some(Pick::Wait(until)) = pick {
+                holds.push(until);
+                continue;
+            }
+            if let Some(Pick::Start(task)) = pick {
                 if matches!(self.config.hold, Hold::Plan | Hold::Area)
                     && let Some(plan) = &self.schedule
                 {
