@@ -328,11 +328,16 @@ fn the_oracle_that_keeps_the_plans_turns_realises_the_optimum() {
 /// One episode of the paper's case `case` (dist seed `dist`, schedule seed `schedule`, sim
 /// seed 0, det_job false) under `method`, its physics checked.
 fn case_episode(case: u8, dist: u64, schedule: u64, method: &str) -> sim::Episode {
+    case_episode_in(case, dist, schedule, 0, method)
+}
+
+/// [`case_episode`] in the world of sim seed `sim`.
+fn case_episode_in(case: u8, dist: u64, schedule: u64, sim: u64, method: &str) -> sim::Episode {
     let set = generate::case(case, dist).expect("case");
     let scenario = Scenario::draw(
         &set,
         draws::case_scenario(case, dist),
-        Seeds::paper(dist, schedule, 0),
+        Seeds::paper(dist, schedule, sim),
         false,
         Response::Paper,
     );
@@ -376,5 +381,37 @@ fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
     assert_eq!(
         case_episode(1, 0, 3, "cobos:rollout=0:hold=rollout").actual,
         case_episode(1, 0, 3, "cobos:rollout=0:hold=false").actual
+    );
+}
+
+/// `cobos` plans a phase under way at its mean given how long it has lasted (`elapsed=true`,
+/// the default): a phase that has run long is likely in its mixture's long mode. Where tasks
+/// are allocatable, that beats planning it at its plain mean, and every episode stays
+/// physically consistent.
+#[test]
+fn planning_a_running_phase_given_its_elapsed_time_beats_its_plain_mean() {
+    let mut totals = [0.0f64; 2];
+    let mut differ = 0;
+    // Many worlds (sim seeds), as the gain is a few tenths of a percent a case.
+    for case in [4u8, 5] {
+        for dist in 0..10u64 {
+            for sim in 0..4u64 {
+                for schedule in 0..2u64 {
+                    let run = |m| case_episode_in(case, dist, schedule, sim, m).makespan;
+                    let given = run("cobos");
+                    let plain = run("cobos:elapsed=false");
+                    differ += usize::from(given != plain);
+                    totals[0] += given;
+                    totals[1] += plain;
+                }
+            }
+        }
+    }
+    assert!(differ > 0, "the elapsed time never changed a plan");
+    assert!(
+        totals[0] < totals[1],
+        "given the elapsed time {} against the plain mean {}",
+        totals[0],
+        totals[1]
     );
 }

@@ -81,6 +81,11 @@ pub struct CobosConfig {
     pub authors: Option<AuthorsModel>,
     /// Whether an agent may start a task before the plan's start for it ([`Hold`]).
     pub hold: Hold,
+    /// With the mean estimate: plan a phase under way at its mean given how long it has lasted
+    /// ([`Duration::mean_beyond`](crate::task::Duration::mean_beyond)), not at its mean. A
+    /// phase that has run long is likely in its mixture's long mode, and the plan says so
+    /// before the phase overruns.
+    pub elapsed: bool,
 }
 
 /// When an agent holds back a task that the plan starts later.
@@ -151,6 +156,7 @@ impl Default for CobosConfig {
             rollout_seed: 0,
             authors: None,
             hold: Hold::Never,
+            elapsed: false,
         }
     }
 }
@@ -334,11 +340,43 @@ impl Cobos {
         planning
     }
 
+    /// The mixture means of `planning`, with each phase under way at its mean given how
+    /// long it has lasted ([`CobosConfig::elapsed`]).
+    fn means_given_elapsed(job: &JobState, planning: &TaskSet) -> Vec<Vec<[f64; 3]>> {
+        let mut table: Vec<Vec<[f64; 3]>> = planning
+            .tasks
+            .iter()
+            .map(|t| {
+                t.options
+                    .iter()
+                    .map(|o| [0, 1, 2].map(|k| o.duration[k].mean()))
+                    .collect()
+            })
+            .collect();
+        for (t, rec) in job.tasks().iter().enumerate() {
+            if let Status::Running { agent, phase } = rec.status
+                && let Some(o) = planning.tasks[t]
+                    .options
+                    .iter()
+                    .position(|o| o.agent == agent)
+                && let Some(started) = rec.phase_start[phase.index()]
+            {
+                let d = &planning.tasks[t].options[o].duration[phase.index()];
+                table[t][o][phase.index()] = d.mean_beyond(job.now() - started);
+            }
+        }
+        table
+    }
+
     /// The problem the next solve works on.
     pub fn problem(&self, job: &JobState) -> Option<Problem> {
         let planning = Cobos::planning_set(job);
+        let mut estimate = self.estimate_for(job.set(), &planning);
+        if self.config.elapsed && estimate == Estimate::Mean {
+            estimate = Estimate::Seconds(Cobos::means_given_elapsed(job, &planning));
+        }
         let params = PlanParams {
-            estimate: self.estimate_for(job.set(), &planning),
+            estimate,
             ..self.config.params.clone()
         };
         let mut problem =

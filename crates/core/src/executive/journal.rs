@@ -69,6 +69,9 @@ pub struct PolicySpec {
     /// as they did before it existed.
     #[serde(default, skip_serializing_if = "is_never")]
     pub hold: Hold,
+    /// [`CobosConfig::elapsed`]. Written only when set, as `hold` is.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub elapsed: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -110,6 +113,7 @@ impl PolicySpec {
             },
             rollout_seed: config.rollout_seed,
             hold: config.hold,
+            elapsed: config.elapsed,
         })
     }
 
@@ -163,6 +167,7 @@ impl PolicySpec {
             rollout_seed: self.rollout_seed,
             authors: None,
             hold: self.hold,
+            elapsed: self.elapsed,
         }
     }
 }

@@ -12,7 +12,9 @@
 //! `mean`, `sample`, `qNN`, a quantile in percent, or `truth`; `rollout=0` is the paper's
 //! dispatch; `hold=true` starts no task before the plan's start for it, `hold=area` only one
 //! that would take the area's turn of a coworker's task, `hold=rollout` (the default) when the
-//! rollout's samples say waiting pays, see [`Hold`](crate::executive::cobos::Hold)). `estimate=truth` plans
+//! rollout's samples say waiting pays, see [`Hold`](crate::executive::cobos::Hold);
+//! `elapsed=false` plans a phase under way at its plain mean, not at its mean given how long
+//! it has lasted). `estimate=truth` plans
 //! on the episode's realised durations: an oracle no cell can run, there to measure what
 //! knowing the durations is worth. Each number
 //! has its range in [`crate::limits`]: lambda [`LAMBDA`](crate::limits::LAMBDA), rollout
@@ -60,16 +62,20 @@ pub enum Method {
         margin: f64,
         /// When a task the plan starts later is held back ([`Hold`]).
         hold: Hold,
+        /// Plan a phase under way at its mean given its elapsed time
+        /// ([`CobosConfig::elapsed`]; with the mean estimate only).
+        elapsed: bool,
     },
     Ra,
     Md,
     Da,
 }
 
-/// Our `cobos` defaults, chosen by the numbers in the README's study section: plan on the
-/// mixture means with the rejection term (lambda 1), re-plan on overruns, and dispatch by an
-/// 8-sample rollout that overrules the plan's next task, or holds it back until the plan's
-/// start, for a mean gain of over one tick.
+/// Our `cobos` defaults, chosen by the numbers in docs/study.md: plan on the mixture means
+/// (a phase under way at its mean given how long it has lasted) with the rejection term
+/// (lambda 1), re-plan on overruns, and dispatch by an 8-sample rollout that overrules the
+/// plan's next task, or holds it back until the plan's start, for a mean gain of over one
+/// tick.
 pub fn improved() -> Method {
     Method::Cobos {
         estimate: PlanEstimate::Mean,
@@ -78,6 +84,7 @@ pub fn improved() -> Method {
         rollout: 8,
         margin: 1.0,
         hold: Hold::Rollout,
+        elapsed: true,
     }
 }
 
@@ -90,11 +97,12 @@ pub fn paper() -> Method {
         rollout: 0,
         margin: 0.0,
         hold: Hold::Never,
+        elapsed: false,
     }
 }
 
 /// The method names and settings, for messages.
-const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout)";
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout:elapsed=true|false)";
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum UnknownMethod {
@@ -137,6 +145,7 @@ impl Method {
                 rollout,
                 margin,
                 hold,
+                elapsed,
             } = &mut method
             else {
                 return Err(bad());
@@ -169,6 +178,7 @@ impl Method {
                     }
                 }
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
+                "elapsed" => *elapsed = value.parse().map_err(|_| bad())?,
                 "rollout" => {
                     let n: u64 = value.parse().map_err(|_| {
                         setting_error(format!("rollout={value} is not a whole number"))
@@ -235,6 +245,7 @@ pub fn build(
             rollout,
             margin,
             hold,
+            elapsed,
         } => {
             let estimate = match estimate {
                 PlanEstimate::Mean => Estimate::Mean,
@@ -266,9 +277,10 @@ pub fn build(
                 rollout_seed: draws::mix(
                     draws::CHOICES ^ scenario.tag ^ draws::mix(scenario.seeds.schedule),
                 ),
+                hold,
+                elapsed,
                 // The authors' planner model goes with their method's name, whatever its
                 // settings; `cobos` plans in the spec's model.
-                hold,
                 authors: name
                     .starts_with("cobos-paper")
                     .then_some(crate::executive::cobos::AuthorsModel::FULL),

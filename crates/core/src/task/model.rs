@@ -78,6 +78,32 @@ impl Duration {
         self.modes.iter().map(|m| m.weight * m.mean).sum()
     }
 
+    /// The mixture's mean given that it lasts longer than `elapsed` seconds: each mode's
+    /// truncated-normal mean, weighted by its weight times its mass beyond `elapsed`. With no
+    /// mass left beyond it, `elapsed`.
+    pub fn mean_beyond(&self, elapsed: f64) -> f64 {
+        let (mut mass, mut sum) = (0.0, 0.0);
+        for m in &self.modes {
+            if m.std > 0.0 {
+                let a = (elapsed - m.mean) / m.std;
+                let tail = 1.0 - normal_cdf(a);
+                if tail > 1e-12 {
+                    let pdf = (-0.5 * a * a).exp() / (2.0 * std::f64::consts::PI).sqrt();
+                    mass += m.weight * tail;
+                    sum += m.weight * tail * (m.mean + m.std * pdf / tail);
+                }
+            } else if m.mean > elapsed {
+                mass += m.weight;
+                sum += m.weight * m.mean;
+            }
+        }
+        if mass > 1e-12 {
+            (sum / mass).max(elapsed)
+        } else {
+            elapsed
+        }
+    }
+
     /// One draw in seconds, as the paper samples: a mode by weight, a normal draw from it,
     /// rounded to whole seconds and at least 1. A fixed duration is returned as it is.
     pub fn sample<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> f64 {
@@ -355,5 +381,70 @@ mod tests {
             Duration::fixed(2.5).sample(&mut ChaCha8Rng::seed_from_u64(0)),
             2.5
         );
+    }
+
+    /// The conditional mean against draws of the same mixture (unrounded) that last longer
+    /// than the elapsed time; it never lies below the elapsed time and grows with it.
+    #[test]
+    fn the_mean_beyond_an_elapsed_time_is_the_conditional_mean() {
+        use rand::RngExt;
+        use rand_distr::{Distribution, Normal};
+        let d = Duration {
+            modes: vec![
+                Mode {
+                    mean: 3.0,
+                    std: 0.6,
+                    weight: 0.8,
+                },
+                Mode {
+                    mean: 9.0,
+                    std: 5.4,
+                    weight: 0.2,
+                },
+            ],
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let draws: Vec<f64> = (0..400_000)
+            .map(|_| {
+                let m = if rng.random::<f64>() < 0.8 {
+                    d.modes[0]
+                } else {
+                    d.modes[1]
+                };
+                Normal::new(m.mean, m.std).unwrap().sample(&mut rng)
+            })
+            .collect();
+        let mut last = f64::NEG_INFINITY;
+        for elapsed in [-50.0, 0.0, 2.0, 3.5, 5.0, 10.0, 20.0] {
+            let beyond: Vec<f64> = draws.iter().copied().filter(|&x| x > elapsed).collect();
+            let empirical = beyond.iter().sum::<f64>() / beyond.len() as f64;
+            let exact = d.mean_beyond(elapsed);
+            assert!(
+                (exact - empirical).abs() < 0.05 * empirical.max(1.0),
+                "elapsed {elapsed}: {exact} against {empirical} from {} draws",
+                beyond.len()
+            );
+            assert!(
+                exact >= elapsed && exact >= last,
+                "elapsed {elapsed}: {exact}"
+            );
+            last = exact;
+        }
+        assert!((d.mean_beyond(-50.0) - d.mean()).abs() < 1e-9);
+        // Past one mode, what is left is the other: beyond 6 s the short mode has no mass.
+        assert!(d.mean_beyond(6.0) > 11.0);
+        // A fixed duration: its value while it can still end there, then the elapsed time.
+        assert_eq!(Duration::fixed(4.0).mean_beyond(1.0), 4.0);
+        assert_eq!(Duration::fixed(4.0).mean_beyond(7.0), 7.0);
+        // Far in the tail, with no mass left to weigh: the elapsed time, not a NaN.
+        assert_eq!(Duration::fixed(4.0).mean_beyond(1e9), 1e9);
+        let narrow = Duration {
+            modes: vec![Mode {
+                mean: 1.0,
+                std: 0.1,
+                weight: 1.0,
+            }],
+        };
+        assert_eq!(narrow.mean_beyond(100.0), 100.0);
     }
 }
