@@ -357,31 +357,32 @@ fn case_episode_in(case: u8, dist: u64, schedule: u64, sim: u64, method: &str) -
 /// consistent.
 #[test]
 fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
-    let mut totals = [0.0f64; 2];
-    let mut differ = 0;
-    for case in [1u8, 3] {
-        for dist in 0..4u64 {
-            for schedule in 0..5u64 {
-                let held = case_episode(case, dist, schedule, "cobos").makespan;
-                let early = case_episode(case, dist, schedule, "cobos:hold=false").makespan;
-                differ += usize::from(held != early);
-                totals[0] += held;
-                totals[1] += early;
-            }
-        }
-    }
+    let worlds: Vec<_> = [1u8, 3]
+        .into_iter()
+        .flat_map(|case| (0..4u64).flat_map(move |dist| (0..5u64).map(move |s| (case, dist, s, 0))))
+        .collect();
+    let (held, early, differ) = paired_totals(&worlds, "cobos", "cobos:hold=false");
     assert!(differ > 0, "the rollout never held a task back");
-    assert!(
-        totals[0] < totals[1],
-        "held {} against early {}",
-        totals[0],
-        totals[1]
-    );
+    assert!(held < early, "held {held} against early {early}");
     // Without a rollout there is nothing to hold by: the setting changes nothing.
     assert_eq!(
         case_episode(1, 0, 3, "cobos:rollout=0:hold=rollout").actual,
         case_episode(1, 0, 3, "cobos:rollout=0:hold=false").actual
     );
+}
+
+/// The summed makespans of methods `a` and `b` over the same episodes (case, dist seed,
+/// schedule seed, sim seed), and in how many of them the two differ.
+fn paired_totals(episodes: &[(u8, u64, u64, u64)], a: &str, b: &str) -> (f64, f64, usize) {
+    let mut totals = (0.0, 0.0, 0);
+    for &(case, dist, schedule, sim) in episodes {
+        let x = case_episode_in(case, dist, schedule, sim, a).makespan;
+        let y = case_episode_in(case, dist, schedule, sim, b).makespan;
+        totals.0 += x;
+        totals.1 += y;
+        totals.2 += usize::from(x != y);
+    }
+    totals
 }
 
 /// `cobos` plans a phase under way at its mean given how long it has lasted (`elapsed=true`,
@@ -390,28 +391,19 @@ fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
 /// physically consistent.
 #[test]
 fn planning_a_running_phase_given_its_elapsed_time_beats_its_plain_mean() {
-    let mut totals = [0.0f64; 2];
-    let mut differ = 0;
     // Many worlds (sim seeds), as the gain is a few tenths of a percent a case.
-    for case in [4u8, 5] {
-        for dist in 0..10u64 {
-            for sim in 0..4u64 {
-                for schedule in 0..2u64 {
-                    let run = |m| case_episode_in(case, dist, schedule, sim, m).makespan;
-                    let given = run("cobos");
-                    let plain = run("cobos:elapsed=false");
-                    differ += usize::from(given != plain);
-                    totals[0] += given;
-                    totals[1] += plain;
-                }
-            }
-        }
-    }
+    let worlds: Vec<_> = [4u8, 5]
+        .into_iter()
+        .flat_map(|case| {
+            (0..10u64).flat_map(move |dist| {
+                (0..4u64).flat_map(move |sim| (0..2u64).map(move |s| (case, dist, s, sim)))
+            })
+        })
+        .collect();
+    let (given, plain, differ) = paired_totals(&worlds, "cobos", "cobos:elapsed=false");
     assert!(differ > 0, "the elapsed time never changed a plan");
     assert!(
-        totals[0] < totals[1],
-        "given the elapsed time {} against the plain mean {}",
-        totals[0],
-        totals[1]
+        given < plain,
+        "given the elapsed time {given} against the plain mean {plain}"
     );
 }

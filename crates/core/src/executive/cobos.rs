@@ -19,7 +19,7 @@ use crate::scheduler::{
     AutoSolver, Ended, Estimate, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Schedule,
     SolveSettings, Solver, repair, validate,
 };
-use crate::task::{AgentIdx, TaskIdx, TaskSet};
+use crate::task::{AgentIdx, Duration as PhaseDuration, TaskIdx, TaskSet};
 
 use super::{Decision, Event, JobState, PlanStats, Policy, Status};
 
@@ -343,27 +343,9 @@ impl Cobos {
     /// The mixture means of `planning`, with each phase under way at its mean given how
     /// long it has lasted ([`CobosConfig::elapsed`]).
     fn means_given_elapsed(job: &JobState, planning: &TaskSet) -> Vec<Vec<[f64; 3]>> {
-        let mut table: Vec<Vec<[f64; 3]>> = planning
-            .tasks
-            .iter()
-            .map(|t| {
-                t.options
-                    .iter()
-                    .map(|o| [0, 1, 2].map(|k| o.duration[k].mean()))
-                    .collect()
-            })
-            .collect();
-        for (t, rec) in job.tasks().iter().enumerate() {
-            if let Status::Running { agent, phase } = rec.status
-                && let Some(o) = planning.tasks[t]
-                    .options
-                    .iter()
-                    .position(|o| o.agent == agent)
-                && let Some(started) = rec.phase_start[phase.index()]
-            {
-                let d = &planning.tasks[t].options[o].duration[phase.index()];
-                table[t][o][phase.index()] = d.mean_beyond(job.now() - started);
-            }
+        let mut table = per_phase(planning, |d| d.mean());
+        for (t, o, k, elapsed) in phases_under_way(job, planning) {
+            table[t][o][k] = planning.tasks[t].options[o].duration[k].mean_beyond(elapsed);
         }
         table
     }
@@ -506,33 +488,18 @@ impl Cobos {
             None => i64::MAX / 1024,
         };
         for _ in 0..samples {
-            let mut table: Vec<Vec<[f64; 3]>> = planning
-                .tasks
-                .iter()
-                .map(|t| {
-                    t.options
-                        .iter()
-                        .map(|o| [0, 1, 2].map(|k| o.duration[k].sample(&mut self.rng)))
-                        .collect()
-                })
-                .collect();
+            let mut table = per_phase(&planning, |d| d.sample(&mut self.rng));
             // A phase under way lasts longer than it has so far: draw it given that.
-            for (t, rec) in job.tasks().iter().enumerate() {
-                if let Status::Running { agent: a, phase } = rec.status
-                    && let Some(o) = planning.tasks[t].options.iter().position(|o| o.agent == a)
-                    && let Some(started) = rec.phase_start[phase.index()]
-                {
-                    let elapsed = job.now() - started;
-                    let d = &planning.tasks[t].options[o].duration[phase.index()];
-                    let mut draw = table[t][o][phase.index()];
-                    for _ in 0..16 {
-                        if draw > elapsed {
-                            break;
-                        }
-                        draw = d.sample(&mut self.rng);
+            for (t, o, k, elapsed) in phases_under_way(job, &planning) {
+                let d = &planning.tasks[t].options[o].duration[k];
+                let mut draw = table[t][o][k];
+                for _ in 0..16 {
+                    if draw > elapsed {
+                        break;
                     }
-                    table[t][o][phase.index()] = draw.max(elapsed + tick);
+                    draw = d.sample(&mut self.rng);
                 }
+                table[t][o][k] = draw.max(elapsed + tick);
             }
             let params = PlanParams {
                 estimate: Estimate::Seconds(table),
@@ -586,6 +553,45 @@ impl Cobos {
                 d(a).total_cmp(&d(b)).then(a.cmp(&b))
             })
     }
+}
+
+/// A value per task, option and phase of `planning`, in that order (the order of any draws).
+fn per_phase(
+    planning: &TaskSet,
+    mut value: impl FnMut(&PhaseDuration) -> f64,
+) -> Vec<Vec<[f64; 3]>> {
+    let mut table = Vec::with_capacity(planning.tasks.len());
+    for task in &planning.tasks {
+        let mut row = Vec::with_capacity(task.options.len());
+        for option in &task.options {
+            let mut phases = [0.0; 3];
+            for (k, d) in option.duration.iter().enumerate() {
+                phases[k] = value(d);
+            }
+            row.push(phases);
+        }
+        table.push(row);
+    }
+    table
+}
+
+/// Each phase under way: its task, the option of `planning` that its agent runs, the phase's
+/// index and the seconds it has lasted.
+fn phases_under_way<'a>(
+    job: &'a JobState,
+    planning: &'a TaskSet,
+) -> impl Iterator<Item = (TaskIdx, usize, usize, f64)> + 'a {
+    job.tasks().iter().enumerate().filter_map(move |(t, rec)| {
+        let Status::Running { agent, phase } = rec.status else {
+            return None;
+        };
+        let o = planning.tasks[t]
+            .options
+            .iter()
+            .position(|o| o.agent == agent)?;
+        let started = rec.phase_start[phase.index()]?;
+        Some((t, o, phase.index(), job.now() - started))
+    })
 }
 
 /// The problem as the authors' planner sees it (see [`AuthorsModel`]).

@@ -347,9 +347,9 @@ mod tests {
 
     use super::*;
 
-    #[test]
-    fn samples_follow_the_mixture_and_the_seed() {
-        let d = Duration {
+    /// A short mode most of the time and a long, wide one sometimes, as the paper's phases.
+    fn short_and_long() -> Duration {
+        Duration {
             modes: vec![
                 Mode {
                     mean: 3.0,
@@ -362,7 +362,12 @@ mod tests {
                     weight: 0.2,
                 },
             ],
-        };
+        }
+    }
+
+    #[test]
+    fn samples_follow_the_mixture_and_the_seed() {
+        let d = short_and_long();
         let draw = |seed| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             (0..4000).map(|_| d.sample(&mut rng)).collect::<Vec<f64>>()
@@ -389,20 +394,7 @@ mod tests {
     fn the_mean_beyond_an_elapsed_time_is_the_conditional_mean() {
         use rand::RngExt;
         use rand_distr::{Distribution, Normal};
-        let d = Duration {
-            modes: vec![
-                Mode {
-                    mean: 3.0,
-                    std: 0.6,
-                    weight: 0.8,
-                },
-                Mode {
-                    mean: 9.0,
-                    std: 5.4,
-                    weight: 0.2,
-                },
-            ],
-        };
+        let d = short_and_long();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let draws: Vec<f64> = (0..400_000)
             .map(|_| {
