@@ -82,9 +82,9 @@ pub struct CobosConfig {
     /// Whether an agent may start a task before the plan's start for it ([`Hold`]).
     pub hold: Hold,
     /// With the mean estimate: plan a phase under way at its mean given how long it has lasted
-    /// ([`Duration::mean_beyond`](crate::task::Duration::mean_beyond)), not at its mean. A
-    /// phase that has run long is likely in its mixture's long mode, and the plan says so
-    /// before the phase overruns.
+    /// ([`Duration::mean_beyond`](crate::task::Duration::mean_beyond)), not at its plain
+    /// mean. A phase that has run long is likely in its mixture's long mode, and the plan
+    /// says so before the phase overruns.
     pub elapsed: bool,
 }
 

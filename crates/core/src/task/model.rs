@@ -80,7 +80,8 @@ impl Duration {
 
     /// The mixture's mean given that it lasts longer than `elapsed` seconds: each mode's
     /// truncated-normal mean, weighted by its weight times its mass beyond `elapsed`. With no
-    /// mass left beyond it, `elapsed`.
+    /// mass left beyond it, `elapsed`. Like [`Duration::mean`], it is the unrounded mixture's:
+    /// a planning estimate, not the mean of [`Duration::sample`]'s whole seconds.
     pub fn mean_beyond(&self, elapsed: f64) -> f64 {
         let (mut mass, mut sum) = (0.0, 0.0);
         for m in &self.modes {
