@@ -326,13 +326,8 @@ fn the_oracle_that_keeps_the_plans_turns_realises_the_optimum() {
 }
 
 /// One episode of the paper's case `case` (dist seed `dist`, schedule seed `schedule`, sim
-/// seed 0, det_job false) under `method`, its physics checked.
-fn case_episode(case: u8, dist: u64, schedule: u64, method: &str) -> sim::Episode {
-    case_episode_in(case, dist, schedule, 0, method)
-}
-
-/// [`case_episode`] in the world of sim seed `sim`.
-fn case_episode_in(case: u8, dist: u64, schedule: u64, sim: u64, method: &str) -> sim::Episode {
+/// seed `sim`, det_job false) under `method`, its physics checked.
+fn case_episode(case: u8, dist: u64, schedule: u64, sim: u64, method: &str) -> sim::Episode {
     let set = generate::case(case, dist).expect("case");
     let scenario = Scenario::draw(
         &set,
@@ -357,18 +352,30 @@ fn case_episode_in(case: u8, dist: u64, schedule: u64, sim: u64, method: &str) -
 /// consistent.
 #[test]
 fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
-    let worlds: Vec<_> = [1u8, 3]
-        .into_iter()
-        .flat_map(|case| (0..4u64).flat_map(move |dist| (0..5u64).map(move |s| (case, dist, s, 0))))
-        .collect();
-    let (held, early, differ) = paired_totals(&worlds, "cobos", "cobos:hold=false");
+    let episodes = every_episode(&[1, 3], 4, 5, 1);
+    let (held, early, differ) = paired_totals(&episodes, "cobos", "cobos:hold=false");
     assert!(differ > 0, "the rollout never held a task back");
     assert!(held < early, "held {held} against early {early}");
     // Without a rollout there is nothing to hold by: the setting changes nothing.
     assert_eq!(
-        case_episode(1, 0, 3, "cobos:rollout=0:hold=rollout").actual,
-        case_episode(1, 0, 3, "cobos:rollout=0:hold=false").actual
+        case_episode(1, 0, 3, 0, "cobos:rollout=0:hold=rollout").actual,
+        case_episode(1, 0, 3, 0, "cobos:rollout=0:hold=false").actual
     );
+}
+
+/// Every (case, dist seed, schedule seed, sim seed) of `cases` with seeds below these counts.
+fn every_episode(cases: &[u8], dists: u64, schedules: u64, sims: u64) -> Vec<(u8, u64, u64, u64)> {
+    let mut episodes = Vec::new();
+    for &case in cases {
+        for dist in 0..dists {
+            for schedule in 0..schedules {
+                for sim in 0..sims {
+                    episodes.push((case, dist, schedule, sim));
+                }
+            }
+        }
+    }
+    episodes
 }
 
 /// The summed makespans of methods `a` and `b` over the same episodes (case, dist seed,
@@ -376,8 +383,8 @@ fn holding_back_by_the_rollout_beats_starting_early_where_the_area_is_shared() {
 fn paired_totals(episodes: &[(u8, u64, u64, u64)], a: &str, b: &str) -> (f64, f64, usize) {
     let mut totals = (0.0, 0.0, 0);
     for &(case, dist, schedule, sim) in episodes {
-        let x = case_episode_in(case, dist, schedule, sim, a).makespan;
-        let y = case_episode_in(case, dist, schedule, sim, b).makespan;
+        let x = case_episode(case, dist, schedule, sim, a).makespan;
+        let y = case_episode(case, dist, schedule, sim, b).makespan;
         totals.0 += x;
         totals.1 += y;
         totals.2 += usize::from(x != y);
@@ -392,15 +399,8 @@ fn paired_totals(episodes: &[(u8, u64, u64, u64)], a: &str, b: &str) -> (f64, f6
 #[test]
 fn planning_a_running_phase_given_its_elapsed_time_beats_its_plain_mean() {
     // Many worlds (sim seeds), as the gain is a few tenths of a percent a case.
-    let worlds: Vec<_> = [4u8, 5]
-        .into_iter()
-        .flat_map(|case| {
-            (0..10u64).flat_map(move |dist| {
-                (0..4u64).flat_map(move |sim| (0..2u64).map(move |s| (case, dist, s, sim)))
-            })
-        })
-        .collect();
-    let (given, plain, differ) = paired_totals(&worlds, "cobos", "cobos:elapsed=false");
+    let episodes = every_episode(&[4, 5], 10, 2, 4);
+    let (given, plain, differ) = paired_totals(&episodes, "cobos", "cobos:elapsed=false");
     assert!(differ > 0, "the elapsed time never changed a plan");
     assert!(
         given < plain,

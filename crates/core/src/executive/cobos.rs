@@ -560,19 +560,16 @@ fn per_phase(
     planning: &TaskSet,
     mut value: impl FnMut(&PhaseDuration) -> f64,
 ) -> Vec<Vec<[f64; 3]>> {
-    let mut table = Vec::with_capacity(planning.tasks.len());
-    for task in &planning.tasks {
-        let mut row = Vec::with_capacity(task.options.len());
-        for option in &task.options {
-            let mut phases = [0.0; 3];
-            for (k, d) in option.duration.iter().enumerate() {
-                phases[k] = value(d);
-            }
-            row.push(phases);
-        }
-        table.push(row);
-    }
-    table
+    planning
+        .tasks
+        .iter()
+        .map(|task| {
+            task.options
+                .iter()
+                .map(|o| std::array::from_fn(|k| value(&o.duration[k])))
+                .collect()
+        })
+        .collect()
 }
 
 /// Each phase under way: its task, the option of `planning` that its agent runs, the phase's

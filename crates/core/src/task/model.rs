@@ -404,7 +404,9 @@ mod tests {
                 } else {
                     d.modes[1]
                 };
-                Normal::new(m.mean, m.std).unwrap().sample(&mut rng)
+                Normal::new(m.mean, m.std)
+                    .expect("both modes have a finite mean and a positive std")
+                    .sample(&mut rng)
             })
             .collect();
         let mut last = f64::NEG_INFINITY;
