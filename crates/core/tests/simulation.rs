@@ -3,7 +3,9 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tandem_core::scheduler::TaskTimes;
+use tandem_core::executive::future::{self, Choice};
+use tandem_core::executive::{Decision, Event, JobState, PlanStats, Policy};
+use tandem_core::scheduler::{Estimate, PlanParams, Problem, Schedule, TaskTimes, repair};
 use tandem_core::sim::draws::{self, Response};
 use tandem_core::sim::{self, AreaRule, Scenario, Seeds, WorldConfig, methods};
 use tandem_core::task::{Duration, Mode, Phase, generate};
@@ -406,4 +408,126 @@ fn planning_a_running_phase_given_its_elapsed_time_beats_its_plain_mean() {
         given < plain,
         "given the elapsed time {given} against the plain mean {plain}"
     );
+}
+
+/// A plan followed without re-planning (each agent starts the first available task of its
+/// own plan as soon as it is free), with the truth's durations.
+struct PlanQueues {
+    plan: Schedule,
+}
+
+impl Policy for PlanQueues {
+    fn name(&self) -> &str {
+        "plan-queues"
+    }
+
+    fn decide(&mut self, job: &JobState, _events: &[Event]) -> Decision {
+        let mut commands = Vec::new();
+        let mut taken = Vec::new();
+        for &agent in job.priority() {
+            if !job.is_idle(agent) {
+                continue;
+            }
+            let next = job
+                .available_for(agent)
+                .filter(|&t| self.plan.tasks[t].agent == agent && !taken.contains(&t))
+                .min_by_key(|&t| {
+                    (
+                        self.plan.tasks[t].start,
+                        self.plan.tasks[t].execution_start,
+                        t,
+                    )
+                });
+            if let Some(t) = next {
+                taken.push(t);
+                commands.push(job.hand_over(t, agent));
+            }
+        }
+        Decision {
+            commands,
+            ..Decision::default()
+        }
+    }
+
+    fn plan(&self) -> Option<&Schedule> {
+        Some(&self.plan)
+    }
+
+    fn tick(&self) -> f64 {
+        1.0
+    }
+
+    fn stats(&self) -> PlanStats {
+        PlanStats::default()
+    }
+}
+
+/// The rollout's model of the cell against the simulated world: with the true durations, a
+/// future played out from the empty cell ends when the world's episode of the same plan does,
+/// in every case (det_job, so that nobody rejects), whatever the area's turns and the
+/// dependencies make of the plan's order.
+#[test]
+fn a_future_played_out_with_the_truth_ends_with_the_worlds_episode() {
+    let mut checked = 0;
+    for case in [1, 2, 3, 4, 5, 6, 7, 8] {
+        for dist in 0..3 {
+            for sim in 0..3 {
+                let set = generate::case(case, dist).expect("case");
+                let scenario = Scenario::draw(
+                    &set,
+                    draws::case_scenario(case, dist),
+                    Seeds::paper(dist, sim + 1, sim),
+                    true,
+                    Response::Paper,
+                );
+                let job = &scenario.job;
+                let params = PlanParams {
+                    estimate: Estimate::Seconds(draws::per_option(
+                        job,
+                        &scenario.planning_samples(),
+                    )),
+                    ..PlanParams::default()
+                };
+                let problem = Problem::new(job, &params).expect("problem");
+                let plan = repair::serial(&problem, None).expect("a greedy plan");
+                let priority =
+                    methods::human_first(job).unwrap_or_else(|| (0..job.agents.len()).collect());
+                let world = WorldConfig {
+                    priority: Some(priority.clone()),
+                    ..Default::default()
+                };
+                let episode = sim::run(
+                    &scenario,
+                    Box::new(PlanQueues { plan: plan.clone() }),
+                    &world,
+                )
+                .expect("the episode completes");
+                check_physics(&scenario, &episode.actual);
+                // The first agent in priority order with a task available starts its first one.
+                let state = JobState::with_priority(job.clone(), priority.clone());
+                let (agent, first) = priority
+                    .iter()
+                    .find_map(|&a| {
+                        state
+                            .available_for(a)
+                            .filter(|&t| plan.tasks[t].agent == a)
+                            .min_by_key(|&t| {
+                                (plan.tasks[t].start, plan.tasks[t].execution_start, t)
+                            })
+                            .map(|t| (a, t))
+                    })
+                    .expect("some agent can start");
+                let truth = |t: usize, a: usize| scenario.truth[t][a].map(|x| x as i64);
+                let played =
+                    future::makespan(&state, &plan, 1.0, truth, &[], agent, Choice::Start(first))
+                        .expect("the future finishes");
+                assert_eq!(
+                    played as f64, episode.makespan,
+                    "case {case}, dist seed {dist}, sim seed {sim}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 72);
 }

@@ -21,6 +21,7 @@ use crate::scheduler::{
 };
 use crate::task::{AgentIdx, Duration as PhaseDuration, TaskIdx, TaskSet};
 
+use super::future::{self, Choice};
 use super::{Decision, Event, JobState, PlanStats, Policy, Status};
 
 /// How an idle agent picks from its plan.
@@ -31,8 +32,8 @@ pub enum Dispatch {
     FirstAvailable,
     /// Among the first `candidates` available tasks of its own plan, the one whose sampled
     /// futures finish soonest on average: each candidate is started now in `samples` duration
-    /// draws (the same draws for every candidate), and the rest of the job is laid out greedily
-    /// in the plan's order. Ties keep the plan's choice.
+    /// draws (the same draws for every candidate), and the rest of the job is played out as
+    /// [`CobosConfig::future`] says. Ties keep the plan's choice.
     Rollout {
         samples: usize,
         candidates: usize,
@@ -86,6 +87,25 @@ pub struct CobosConfig {
     /// mean. A phase that has run long is likely in its mixture's long mode, and the plan
     /// says so before the phase overruns.
     pub elapsed: bool,
+    /// How the rollout plays a sampled future out ([`Future`]).
+    pub future: Future,
+}
+
+/// How [`Dispatch::Rollout`] plays out the rest of the job in each sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Future {
+    /// Laid out greedily in the plan's order, each task as early as the plan's resources
+    /// allow (a task no earlier than its predecessors start).
+    #[default]
+    Plan,
+    /// As the cell runs it ([`super::future`]): each agent starts the first available task of
+    /// its own plan when it is free, and each start takes its turn in the area by the
+    /// reservation rule, by the sampled durations. The cell fixes a task's turn in the area
+    /// when the task starts, which a layout in the plan's order does not know; played out by
+    /// the cell's rules, a future charges an early start the turns it really takes (`cobos`'s
+    /// default; docs/study.md measures both).
+    World,
 }
 
 /// When an agent holds back a task that the plan starts later.
@@ -157,6 +177,7 @@ impl Default for CobosConfig {
             authors: None,
             hold: Hold::Never,
             elapsed: false,
+            future: Future::Plan,
         }
     }
 }
@@ -500,6 +521,33 @@ impl Cobos {
                     draw = d.sample(&mut self.rng);
                 }
                 table[t][o][k] = draw.max(elapsed + tick);
+            }
+            if self.config.future == Future::World {
+                // In whole ticks, at least one, as the world draws its durations. Every agent
+                // the future asks about is one the planning set allows (the plan's or the
+                // one a task is under way with), so the option is always there.
+                let ticks = |t: TaskIdx, a: AgentIdx| -> [i64; 3] {
+                    let o = planning.tasks[t]
+                        .options
+                        .iter()
+                        .position(|o| o.agent == a)
+                        .unwrap_or(0);
+                    table[t][o].map(|x| ((x / tick).round() as i64).max(1))
+                };
+                // Scored by the makespan alone: the plan the queues come from has already
+                // weighed the rejections.
+                let play = |choice| {
+                    future::makespan(job, plan, tick, ticks, taken, agent, choice)
+                        .map_or(i64::MAX / 1024, |m| m * OBJECTIVE_SCALE)
+                };
+                if may_wait {
+                    score[candidates.len()] +=
+                        play(Choice::WaitUntil((planned_start / tick).round() as i64));
+                }
+                for (i, &c) in candidates.iter().enumerate() {
+                    score[i] += play(Choice::Start(c));
+                }
+                continue;
             }
             let params = PlanParams {
                 estimate: Estimate::Seconds(table),

@@ -29,7 +29,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::cobos::{Cobos, CobosConfig, Dispatch, Hold, SolveEnd};
+use super::cobos::{Cobos, CobosConfig, Dispatch, Future, Hold, SolveEnd};
 use super::{Command, Decision, Event, ExecError, Executive, Timed};
 use crate::limits::{self, OutOfRange};
 use crate::scheduler::{Ended, Estimate, PlanParams};
@@ -72,6 +72,13 @@ pub struct PolicySpec {
     /// [`CobosConfig::elapsed`]. Written only when set, as `hold` is.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub elapsed: bool,
+    /// [`CobosConfig::future`]. Written only when set, as `hold` is.
+    #[serde(default, skip_serializing_if = "is_plan")]
+    pub future: Future,
+}
+
+fn is_plan(future: &Future) -> bool {
+    *future == Future::Plan
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -114,6 +121,7 @@ impl PolicySpec {
             rollout_seed: config.rollout_seed,
             hold: config.hold,
             elapsed: config.elapsed,
+            future: config.future,
         })
     }
 
@@ -168,6 +176,7 @@ impl PolicySpec {
             authors: None,
             hold: self.hold,
             elapsed: self.elapsed,
+            future: self.future,
         }
     }
 }

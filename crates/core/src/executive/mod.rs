@@ -14,6 +14,7 @@ pub mod baselines;
 pub mod cobos;
 pub mod event;
 pub mod fixed;
+pub mod future;
 pub mod job;
 pub mod journal;
 pub mod replay;

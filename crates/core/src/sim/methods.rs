@@ -14,7 +14,8 @@
 //! that would take the area's turn of a coworker's task, `hold=rollout` (the default) when the
 //! rollout's samples say waiting pays, see [`Hold`](crate::executive::cobos::Hold);
 //! `elapsed=false` plans a phase under way at its plain mean, not at its mean given how long
-//! it has lasted). `estimate=truth` plans
+//! it has lasted; `future=plan` lays the rollout's futures out in the plan's order instead of
+//! playing them out as the cell runs them). `estimate=truth` plans
 //! on the episode's realised durations: an oracle no cell can run, there to measure what
 //! knowing the durations is worth. Each number
 //! has its range in [`crate::limits`]: lambda [`LAMBDA`](crate::limits::LAMBDA), rollout
@@ -25,7 +26,7 @@
 use std::time::Duration;
 
 use crate::executive::baselines::TaskDurations;
-use crate::executive::cobos::{Hold, NODE_LIMIT, WALL_CAP};
+use crate::executive::cobos::{Future, Hold, NODE_LIMIT, WALL_CAP};
 use crate::executive::{Cobos, CobosConfig, Da, Dispatch, Md, Policy, Ra};
 use crate::limits::{self, Range};
 use crate::scheduler::{Estimate, PlanParams};
@@ -65,6 +66,8 @@ pub enum Method {
         /// Plan a phase under way at its mean given its elapsed time
         /// ([`CobosConfig::elapsed`]; with the mean estimate only).
         elapsed: bool,
+        /// How the rollout plays a sampled future out ([`Future`]).
+        future: Future,
     },
     Ra,
     Md,
@@ -85,6 +88,7 @@ pub fn improved() -> Method {
         margin: 1.0,
         hold: Hold::Rollout,
         elapsed: true,
+        future: Future::Plan,
     }
 }
 
@@ -98,11 +102,12 @@ pub fn paper() -> Method {
         margin: 0.0,
         hold: Hold::Never,
         elapsed: false,
+        future: Future::Plan,
     }
 }
 
 /// The method names and settings, for messages.
-const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout:elapsed=true|false)";
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout:elapsed=true|false:future=plan|world)";
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum UnknownMethod {
@@ -146,6 +151,7 @@ impl Method {
                 margin,
                 hold,
                 elapsed,
+                future,
             } = &mut method
             else {
                 return Err(bad());
@@ -179,6 +185,17 @@ impl Method {
                 }
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
                 "elapsed" => *elapsed = value.parse().map_err(|_| bad())?,
+                "future" => {
+                    *future = match value {
+                        "plan" => Future::Plan,
+                        "world" => Future::World,
+                        _ => {
+                            return Err(setting_error(format!(
+                                "future={value} is not plan or world"
+                            )));
+                        }
+                    }
+                }
                 "rollout" => {
                     let n: u64 = value.parse().map_err(|_| {
                         setting_error(format!("rollout={value} is not a whole number"))
@@ -246,6 +263,7 @@ pub fn build(
             margin,
             hold,
             elapsed,
+            future,
         } => {
             let estimate = match estimate {
                 PlanEstimate::Mean => Estimate::Mean,
@@ -279,6 +297,7 @@ pub fn build(
                 ),
                 hold,
                 elapsed,
+                future,
                 // The authors' planner model goes with their method's name, whatever its
                 // settings; `cobos` plans in the spec's model.
                 authors: name
