@@ -76,19 +76,19 @@ pub enum Method {
 
 /// Our `cobos` defaults, chosen by the numbers in docs/study.md: plan on the mixture means
 /// (a phase under way at its mean given how long it has lasted) with the rejection term
-/// (lambda 1), re-plan on overruns, and dispatch by an 8-sample rollout that overrules the
-/// plan's next task, or holds it back until the plan's start, for a mean gain of over one
-/// tick.
+/// (lambda 1), re-plan on overruns, and dispatch by a 32-sample rollout, its futures played
+/// out as the cell runs them, that overrules the plan's next task, or holds it back until the
+/// plan's start, for a mean gain of over a quarter of a tick.
 pub fn improved() -> Method {
     Method::Cobos {
         estimate: PlanEstimate::Mean,
         lambda: 1.0,
         overrun: true,
-        rollout: 8,
-        margin: 1.0,
+        rollout: 32,
+        margin: 0.25,
         hold: Hold::Rollout,
         elapsed: true,
-        future: Future::Plan,
+        future: Future::World,
     }
 }
 
