@@ -229,8 +229,7 @@ pub fn makespan(
     Some(last_end)
 }
 
-/// The paper's rule (as the simulated world applies it): the execution start of `task`, ready
-/// at `ready` and executing for `e`, against the windows of the coworkers' tasks under way.
+/// The paper's rule for the area ([`TaskSet::reserve_execution`]) against `others`.
 fn reserve(
     set: &TaskSet,
     task: TaskIdx,
@@ -238,26 +237,5 @@ fn reserve(
     e: i64,
     others: impl Iterator<Item = Running> + Clone,
 ) -> i64 {
-    let mut x = ready;
-    for _ in 0..=set.agents.len() + 1 {
-        let before = x;
-        for r in others.clone() {
-            let (cs, ce) = r.window;
-            let depends = set.tasks[task].after.contains(&r.task);
-            if !depends && !set.executions_share(task, r.task) {
-                continue;
-            }
-            if cs >= x + e {
-                if depends {
-                    x = x.max(ce);
-                }
-            } else if ce > x {
-                x = ce;
-            }
-        }
-        if x == before {
-            break;
-        }
-    }
-    x
+    set.reserve_execution(task, ready, e, others.map(|r| (r.task, r.window)))
 }

@@ -274,39 +274,19 @@ impl SimWorld {
         Ok(())
     }
 
-    /// The paper's rule: the execution start of `task` against the coworkers' tasks under way.
+    /// The paper's rule ([`TaskSet::reserve_execution`]): the execution start of `task`
+    /// against the windows of the coworkers' tasks under way.
     fn reserve(&self, task: TaskIdx, agent: AgentIdx, ready: i64, e: i64) -> i64 {
-        let mut x = ready;
-        // Each push moves x to the end of another window, so this settles within n rounds.
-        for _ in 0..=self.agents.len() {
-            let before = x;
-            for (other, act) in self.agents.iter().enumerate() {
-                let Activity::Working { task: ct, .. } = *act else {
-                    continue;
-                };
-                if other == agent {
-                    continue;
-                }
-                let Some((cs, ce)) = self.window[ct] else {
-                    continue;
-                };
-                let depends = self.job.tasks[task].after.contains(&ct);
-                if !depends && !self.job.executions_share(task, ct) {
-                    continue;
-                }
-                if cs >= x + e {
-                    if depends {
-                        x = x.max(ce);
-                    }
-                } else if ce > x {
-                    x = ce;
-                }
-            }
-            if x == before {
-                break;
-            }
-        }
-        x
+        let under_way = self
+            .agents
+            .iter()
+            .enumerate()
+            .filter(|&(other, _)| other != agent)
+            .filter_map(|(_, act)| match *act {
+                Activity::Working { task: ct, .. } => Some((ct, self.window[ct]?)),
+                _ => None,
+            });
+        self.job.reserve_execution(task, ready, e, under_way)
     }
 
     /// Processes every change up to and including tick `until`.

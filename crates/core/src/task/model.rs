@@ -305,6 +305,44 @@ impl TaskSet {
         self.agents.iter().position(|a| a == name)
     }
 
+    /// The paper's rule for the shared area (the authors' simulation, which the simulated world
+    /// and the rollout's futures both follow): the execution start of `task`, ready at tick
+    /// `ready` and executing for `e` ticks, against the execution windows `[from, to)` of the
+    /// coworkers' tasks under way, fixed when each of them started. `task` goes first only if
+    /// its whole execution fits before a window and it does not depend on that task;
+    /// otherwise it starts at the window's end.
+    pub fn reserve_execution(
+        &self,
+        task: TaskIdx,
+        ready: i64,
+        e: i64,
+        under_way: impl Iterator<Item = (TaskIdx, (i64, i64))> + Clone,
+    ) -> i64 {
+        let mut x = ready;
+        // x only grows, each time to the end of a window, so it settles within one round more
+        // than there are windows.
+        for _ in 0..=under_way.clone().count() {
+            let before = x;
+            for (other, (cs, ce)) in under_way.clone() {
+                let depends = self.tasks[task].after.contains(&other);
+                if !depends && !self.executions_share(task, other) {
+                    continue;
+                }
+                if cs >= x + e {
+                    if depends {
+                        x = x.max(ce);
+                    }
+                } else if ce > x {
+                    x = ce;
+                }
+            }
+            if x == before {
+                break;
+            }
+        }
+        x
+    }
+
     /// Whether the executions of tasks `a` and `b` need a common resource (so cannot overlap).
     pub fn executions_share(&self, a: TaskIdx, b: TaskIdx) -> bool {
         let k = Phase::Execution.index();
