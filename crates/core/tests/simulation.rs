@@ -537,9 +537,9 @@ fn a_future_played_out_with_the_truth_ends_with_the_worlds_episode() {
                     })
                     .expect("some agent can start");
                 let truth = |t: usize, a: usize| scenario.truth[t][a].map(|x| x as i64);
-                let played =
-                    future::makespan(&state, &plan, 1.0, truth, &[], agent, Choice::Start(first))
-                        .expect("the future finishes");
+                let played = future::Cell::new(&state, &plan, 1.0)
+                    .makespan(truth, &[], agent, Choice::Start(first))
+                    .expect("the future finishes");
                 assert_eq!(
                     played as f64, episode.makespan,
                     "case {case}, dist seed {dist}, sim seed {sim}"

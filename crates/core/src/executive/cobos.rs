@@ -508,6 +508,9 @@ impl Cobos {
             Some(s) => validate(p, &s).map_or(i64::MAX / 1024, |e| e.objective),
             None => i64::MAX / 1024,
         };
+        // The cell's futures start from the same observed cell in every sample.
+        let cell =
+            (self.config.future == Future::World).then(|| future::Cell::new(job, plan, tick));
         for _ in 0..samples {
             let mut table = per_phase(&planning, |d| d.sample(&mut self.rng));
             // A phase under way lasts longer than it has so far: draw it given that.
@@ -522,7 +525,7 @@ impl Cobos {
                 }
                 table[t][o][k] = draw.max(elapsed + tick);
             }
-            if self.config.future == Future::World {
+            if let Some(cell) = &cell {
                 // In whole ticks, at least one, as the world draws its durations. Every agent
                 // the future asks about is one the planning set allows (the plan's or the
                 // one a task is under way with), so the option is always there.
@@ -537,7 +540,7 @@ impl Cobos {
                 // Scored by the makespan alone: the plan the queues come from has already
                 // weighed the rejections.
                 let play = |choice| {
-                    future::makespan(job, plan, tick, ticks, taken, agent, choice)
+                    cell.makespan(ticks, taken, agent, choice)
                         .map_or(i64::MAX / 1024, |m| m * OBJECTIVE_SCALE)
                 };
                 if may_wait {

@@ -6,7 +6,7 @@
 //! plan's layout would place every task as early as the plan's resources allow.
 
 use crate::scheduler::Schedule;
-use crate::task::{AgentIdx, TaskIdx, TaskSet};
+use crate::task::{AgentIdx, TaskIdx};
 
 use super::{JobState, Status};
 
@@ -29,213 +29,224 @@ struct Running {
     end: i64,
 }
 
-/// Plays one future out and returns its makespan in ticks, or `None` if it cannot finish
-/// (a task no agent of the plan can start).
-///
-/// `ticks(t, a)` gives the sampled phase lengths of task `t` for agent `a`, in ticks; a phase
-/// under way must already be drawn given how long it has lasted. `taken` are the tasks handed
-/// over earlier in this decision (they start now, with their plan's agent), and `choice` is
-/// what `agent` does now.
-pub fn makespan(
-    job: &JobState,
-    plan: &Schedule,
-    tick: f64,
-    ticks: impl Fn(TaskIdx, AgentIdx) -> [i64; 3],
-    taken: &[TaskIdx],
+/// A task under way at the decision: what has been observed of it, in ticks.
+#[derive(Clone, Copy, Debug)]
+struct UnderWay {
+    start: i64,
+    task: TaskIdx,
     agent: AgentIdx,
-    choice: Choice,
-) -> Option<i64> {
-    let set = job.set();
-    let n = set.tasks.len();
-    let agents = set.agents.len();
-    let now = (job.now() / tick).round() as i64;
-    let at = |s: f64| (s / tick).round() as i64;
-    // The start tick of every started task, and each agent's task under way.
-    let mut started: Vec<Option<i64>> = vec![None; n];
-    let mut current: Vec<Option<Running>> = vec![None; agents];
-    let mut last_end = now;
-    let mut history: Vec<(AgentIdx, Running)> = Vec::new();
-    for (t, rec) in job.tasks().iter().enumerate() {
-        match rec.status {
-            Status::Done { agent: a } => {
-                let [p, e, c] = rec.phase_start;
-                let start = at(p.unwrap_or(0.0));
-                let from = e.map_or(start, at);
-                let to = c.map_or(from, at);
-                let end = rec.end.map_or(to, at);
-                started[t] = Some(start);
-                history.push((
-                    a,
-                    Running {
+    execution_start: Option<i64>,
+    completion_start: Option<i64>,
+}
+
+/// The cell at a decision, as far as it does not depend on the sampled durations: read once
+/// per decision, then played out once per sample and alternative.
+pub struct Cell<'a> {
+    job: &'a JobState,
+    plan: &'a Schedule,
+    now: i64,
+    /// The start tick of every started task.
+    started: Vec<Option<i64>>,
+    /// The tasks done, with their observed windows, for the windows of the preparations under
+    /// way.
+    done: Vec<(AgentIdx, Running)>,
+    /// The tasks under way, in the order they started.
+    under_way: Vec<UnderWay>,
+    /// Each agent's tasks of its own plan not started, in the plan's order.
+    queue: Vec<Vec<TaskIdx>>,
+}
+
+impl<'a> Cell<'a> {
+    /// The cell of `job` at its current time, with each agent's queue from `plan` (`tick`
+    /// seconds per tick).
+    pub fn new(job: &'a JobState, plan: &'a Schedule, tick: f64) -> Cell<'a> {
+        let set = job.set();
+        let agents = set.agents.len();
+        let at = |s: f64| (s / tick).round() as i64;
+        let mut started = vec![None; set.tasks.len()];
+        let mut done = Vec::new();
+        let mut under_way = Vec::new();
+        for (t, rec) in job.tasks().iter().enumerate() {
+            let [p, e, c] = rec.phase_start;
+            match rec.status {
+                Status::Done { agent } => {
+                    let start = at(p.unwrap_or(0.0));
+                    let from = e.map_or(start, at);
+                    let to = c.map_or(from, at);
+                    let end = rec.end.map_or(to, at);
+                    started[t] = Some(start);
+                    let running = Running {
                         task: t,
                         start,
                         window: (from, to),
                         end,
-                    },
-                ));
+                    };
+                    done.push((agent, running));
+                }
+                Status::Running { agent, .. } => {
+                    let start = at(p.unwrap_or(job.now()));
+                    started[t] = Some(start);
+                    under_way.push(UnderWay {
+                        start,
+                        task: t,
+                        agent,
+                        execution_start: e.map(at),
+                        completion_start: c.map(at),
+                    });
+                }
+                _ => {}
             }
-            Status::Running { .. } => {
-                started[t] = Some(at(rec.phase_start[0].unwrap_or(job.now())));
+        }
+        under_way.sort_by_key(|u| (u.start, u.task));
+        let mut queue = vec![Vec::new(); agents];
+        for (t, c) in plan.tasks.iter().enumerate() {
+            if started[t].is_none() && c.agent < agents {
+                queue[c.agent].push(t);
             }
-            _ => {}
+        }
+        for q in &mut queue {
+            q.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
+        }
+        Cell {
+            job,
+            plan,
+            now: at(job.now()),
+            started,
+            done,
+            under_way,
+            queue,
         }
     }
-    // Tasks under way, in the order they started: a preparation's window is reserved against
-    // the windows that were fixed when it began.
-    let mut under_way: Vec<(i64, TaskIdx, AgentIdx)> = job
-        .tasks()
-        .iter()
-        .enumerate()
-        .filter_map(|(t, rec)| match rec.status {
-            Status::Running { agent: a, .. } => Some((started[t]?, t, a)),
-            _ => None,
-        })
-        .collect();
-    under_way.sort();
-    for &(start, t, a) in &under_way {
-        let rec = job.task(t);
-        let [p, e, c] = ticks(t, a);
-        let running = match (rec.phase_start[1], rec.phase_start[2]) {
-            (_, Some(cs)) => {
-                let cs = at(cs);
-                let from = rec.phase_start[1].map_or(cs, at);
-                Running {
-                    task: t,
-                    start,
-                    window: (from, cs),
-                    end: (cs + c).max(now + 1),
+
+    /// Plays one future out and returns its makespan in ticks, or `None` if it cannot finish
+    /// (a task no agent of the plan can start).
+    ///
+    /// `ticks(t, a)` gives the sampled phase lengths of task `t` for agent `a`, in ticks; a
+    /// phase under way must already be drawn given how long it has lasted. `taken` are the
+    /// tasks handed over earlier in this decision (they start now, with their plan's agent),
+    /// and `choice` is what `agent` does now.
+    pub fn makespan(
+        &self,
+        ticks: impl Fn(TaskIdx, AgentIdx) -> [i64; 3],
+        taken: &[TaskIdx],
+        agent: AgentIdx,
+        choice: Choice,
+    ) -> Option<i64> {
+        let set = self.job.set();
+        let agents = set.agents.len();
+        let now = self.now;
+        let mut started = self.started.clone();
+        let mut current: Vec<Option<Running>> = vec![None; agents];
+        // The windows of the tasks under way, each reserved (for a preparation) against the
+        // windows fixed when it began.
+        let mut history = self.done.clone();
+        for u in &self.under_way {
+            let [p, e, c] = ticks(u.task, u.agent);
+            let (window, end) = match (u.execution_start, u.completion_start) {
+                (xs, Some(cs)) => ((xs.unwrap_or(cs), cs), (cs + c).max(now + 1)),
+                (Some(xs), None) => {
+                    let to = (xs + e).max(now + 1);
+                    ((xs, to), to + c)
                 }
-            }
-            (Some(xs), None) => {
-                let xs = at(xs);
-                let to = (xs + e).max(now + 1);
-                Running {
-                    task: t,
-                    start,
-                    window: (xs, to),
-                    end: to + c,
+                (None, None) => {
+                    let others = history
+                        .iter()
+                        .filter(|(o, r)| *o != u.agent && r.start <= u.start && r.end > u.start)
+                        .map(|(_, r)| (r.task, r.window));
+                    let ready = (u.start + p).max(now + 1);
+                    let x = set.reserve_execution(u.task, ready, e, others);
+                    ((x, x + e), x + e + c)
                 }
+            };
+            let running = Running {
+                task: u.task,
+                start: u.start,
+                window,
+                end,
+            };
+            history.push((u.agent, running));
+            current[u.agent] = Some(running);
+        }
+        let mut queue = self.queue.clone();
+        let mut left = started.iter().filter(|s| s.is_none()).count();
+        let mut hold_until = vec![i64::MIN; agents];
+        let mut forced: Vec<Option<TaskIdx>> = vec![None; agents];
+        for &t in taken {
+            forced[self.plan.tasks[t].agent] = Some(t);
+        }
+        match choice {
+            Choice::Start(t) => forced[agent] = Some(t),
+            Choice::WaitUntil(until) => hold_until[agent] = until,
+        }
+        let mut t = now;
+        // Every round starts at least one task or moves time on to a change, and there are at
+        // most as many starts as tasks, so this bound is never reached in a well-formed
+        // future.
+        for _ in 0..(4 * set.tasks.len() + 8) * (agents + 1) {
+            if left == 0 {
+                break;
             }
-            (None, None) => {
-                let others = history
+            let mut moved = false;
+            for &a in self.job.priority() {
+                if current[a].is_some_and(|r| r.end > t) || hold_until[a] > t {
+                    continue;
+                }
+                let ready = |k: TaskIdx| {
+                    started[k].is_none()
+                        && set.tasks[k]
+                            .after
+                            .iter()
+                            .all(|&p| started[p].is_some_and(|s| s < t))
+                };
+                let pick = forced[a]
+                    .take()
+                    .filter(|_| t == now)
+                    .or_else(|| queue[a].iter().copied().find(|&k| ready(k)));
+                let Some(k) = pick else {
+                    continue;
+                };
+                queue[a].retain(|&q| q != k);
+                let [p, e, c] = ticks(k, a);
+                let others = current
                     .iter()
-                    .filter(|(o, r)| *o != a && r.start <= start && r.end > start)
-                    .map(|(_, r)| *r);
-                let ready = (start + p).max(now + 1);
-                let x = reserve(set, t, ready, e, others);
-                Running {
-                    task: t,
-                    start,
+                    .enumerate()
+                    .filter(|&(o, r)| o != a && r.is_some_and(|r| r.end > t))
+                    .filter_map(|(_, r)| r.map(|r| (r.task, r.window)));
+                let x = set.reserve_execution(k, t + p, e, others);
+                current[a] = Some(Running {
+                    task: k,
+                    start: t,
                     window: (x, x + e),
                     end: x + e + c,
-                }
+                });
+                started[k] = Some(t);
+                left -= 1;
+                moved = true;
             }
-        };
-        history.push((a, running));
-        current[a] = Some(running);
-    }
-    // Each agent's queue: its own plan's tasks not started, in the plan's order.
-    let mut queue: Vec<Vec<TaskIdx>> = vec![Vec::new(); agents];
-    for (t, c) in plan.tasks.iter().enumerate() {
-        if started[t].is_none() && c.agent < agents {
-            queue[c.agent].push(t);
-        }
-    }
-    for q in &mut queue {
-        q.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
-    }
-    let mut left = started.iter().filter(|s| s.is_none()).count();
-    let mut hold_until = vec![i64::MIN; agents];
-    let mut forced: Vec<Option<TaskIdx>> = vec![None; agents];
-    for &t in taken {
-        forced[plan.tasks[t].agent] = Some(t);
-    }
-    match choice {
-        Choice::Start(t) => forced[agent] = Some(t),
-        Choice::WaitUntil(until) => hold_until[agent] = until,
-    }
-    let mut t = now;
-    // Every round starts at least one task or moves time on to a change, and there are at
-    // most `n` starts, so this bound is never reached in a well-formed future.
-    for _ in 0..(4 * n + 8) * (agents + 1) {
-        if left == 0 {
-            break;
-        }
-        let mut moved = false;
-        for &a in job.priority() {
-            if current[a].is_some_and(|r| r.end > t) || hold_until[a] > t {
-                continue;
+            if left == 0 {
+                break;
             }
-            let ready = |k: TaskIdx| {
-                started[k].is_none()
-                    && set.tasks[k]
-                        .after
-                        .iter()
-                        .all(|&p| started[p].is_some_and(|s| s < t))
-            };
-            let pick = forced[a]
-                .take()
-                .filter(|_| t == now)
-                .or_else(|| queue[a].iter().copied().find(|&k| ready(k)));
-            let Some(k) = pick else {
-                continue;
-            };
-            queue[a].retain(|&q| q != k);
-            let [p, e, c] = ticks(k, a);
-            let others = current
-                .iter()
-                .enumerate()
-                .filter(|&(o, r)| o != a && r.is_some_and(|r| r.end > t))
-                .filter_map(|(_, r)| *r);
-            let x = reserve(set, k, t + p, e, others);
-            let running = Running {
-                task: k,
-                start: t,
-                window: (x, x + e),
-                end: x + e + c,
-            };
-            started[k] = Some(t);
-            current[a] = Some(running);
-            last_end = last_end.max(running.end);
-            left -= 1;
-            moved = true;
+            if moved {
+                // A start at `t` may free a dependent at `t + 1`.
+                t += 1;
+            } else {
+                // The next tick at which anything can change: an agent comes free, a hold
+                // ends, or a task started at `t` makes its dependents available.
+                t = current
+                    .iter()
+                    .flatten()
+                    .map(|r| r.end)
+                    .chain(hold_until.iter().copied())
+                    .chain(started.iter().flatten().map(|s| s + 1))
+                    .filter(|&x| x > t)
+                    .min()?;
+            }
         }
-        if left == 0 {
-            break;
+        if left > 0 {
+            return None;
         }
-        if !moved {
-            // The next tick at which anything can change: an agent comes free, a hold ends,
-            // or a task started at `t` makes its dependents available.
-            let next = current
-                .iter()
-                .flatten()
-                .map(|r| r.end)
-                .chain(hold_until.iter().copied())
-                .chain(started.iter().flatten().map(|s| s + 1))
-                .filter(|&x| x > t)
-                .min()?;
-            t = next;
-        } else {
-            // A start at `t` may free a dependent at `t + 1`.
-            t += 1;
-        }
+        // An agent starts a task only once its last one has ended, so each agent's last task
+        // ends its share of the job.
+        Some(current.iter().flatten().map(|r| r.end).fold(now, i64::max))
     }
-    if left > 0 {
-        return None;
-    }
-    for r in current.iter().flatten() {
-        last_end = last_end.max(r.end);
-    }
-    Some(last_end)
-}
-
-/// The paper's rule for the area ([`TaskSet::reserve_execution`]) against `others`.
-fn reserve(
-    set: &TaskSet,
-    task: TaskIdx,
-    ready: i64,
-    e: i64,
-    others: impl Iterator<Item = Running> + Clone,
-) -> i64 {
-    set.reserve_execution(task, ready, e, others.map(|r| (r.task, r.window)))
 }
