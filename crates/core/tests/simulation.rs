@@ -430,7 +430,8 @@ fn futures_played_out_as_the_cell_runs_them_beat_the_plans_layout() {
 }
 
 /// A plan followed without re-planning (each agent starts the first available task of its
-/// own plan as soon as it is free), with the truth's durations.
+/// own plan as soon as it is free), with the truth's durations. A task its plan's agent
+/// declined joins the queue of a coworker who may do it, in the plan's order.
 struct PlanQueues {
     plan: Schedule,
 }
@@ -449,7 +450,11 @@ impl Policy for PlanQueues {
             }
             let next = job
                 .available_for(agent)
-                .filter(|&t| self.plan.tasks[t].agent == agent && !taken.contains(&t))
+                .filter(|&t| {
+                    let planned = self.plan.tasks[t].agent;
+                    (planned == agent || job.tasks()[t].rejected_by.contains(&planned))
+                        && !taken.contains(&t)
+                })
                 .min_by_key(|&t| {
                     (
                         self.plan.tasks[t].start,
@@ -481,22 +486,23 @@ impl Policy for PlanQueues {
     }
 }
 
-/// The rollout's model of the cell against the simulated world: with the true durations, a
-/// future played out from the empty cell ends when the world's episode of the same plan does,
-/// in every case (det_job, so that nobody rejects), whatever the area's turns and the
-/// dependencies make of the plan's order.
+/// The rollout's model of the cell against the simulated world: with the true durations and
+/// answers, a future played out from the empty cell ends when the world's episode of the same
+/// plan does, in every case, with and without det_job, whatever the area's turns, the
+/// dependencies and the rejections make of the plan's order.
 #[test]
 fn a_future_played_out_with_the_truth_ends_with_the_worlds_episode() {
     let mut checked = 0;
+    let mut declined = 0;
     for case in [1, 2, 3, 4, 5, 6, 7, 8] {
-        for dist in 0..3 {
+        for (dist, det_job) in (0..3).flat_map(|d| [(d, true), (d, false)]) {
             for sim in 0..3 {
                 let set = generate::case(case, dist).expect("case");
                 let scenario = Scenario::draw(
                     &set,
                     draws::case_scenario(case, dist),
                     Seeds::paper(dist, sim + 1, sim),
-                    true,
+                    det_job,
                     Response::Paper,
                 );
                 let job = &scenario.job;
@@ -537,16 +543,132 @@ fn a_future_played_out_with_the_truth_ends_with_the_worlds_episode() {
                     })
                     .expect("some agent can start");
                 let truth = |t: usize, a: usize| scenario.truth[t][a].map(|x| x as i64);
+                let answers = |t: usize, a: usize| scenario.answers.rejects[t][a];
                 let played = future::Cell::new(&state, &plan, 1.0)
-                    .makespan(truth, &[], agent, Choice::Start(first))
+                    .makespan(truth, answers, &[(agent, Choice::Start(first))])
                     .expect("the future finishes");
                 assert_eq!(
                     played as f64, episode.makespan,
-                    "case {case}, dist seed {dist}, sim seed {sim}"
+                    "case {case}, dist seed {dist}, sim seed {sim}, det_job {det_job}"
                 );
                 checked += 1;
+                declined += episode.executive.job().rejections();
             }
         }
     }
-    assert_eq!(checked, 72);
+    assert_eq!(checked, 144);
+    assert!(
+        declined > 20,
+        "only {declined} rejections: the answers go untested"
+    );
+}
+
+/// Two tasks, one an agent, both executing in the area. The robot's is ready first, and the
+/// human's preparation is long: the robot goes first only if the human starts a tick after it.
+const TURN: &str = r#"
+version = 1
+name = "turn"
+agents = ["robot", "human"]
+resources = ["area"]
+[defaults]
+resources = { execution = ["area"] }
+[[task]]
+id = "h"
+agents = ["human"]
+[task.duration.human]
+preparation = 5
+execution = 3
+completion = 1
+[[task]]
+id = "r"
+agents = ["robot"]
+[task.duration.robot]
+preparation = 1
+execution = 5
+completion = 1
+"#;
+
+/// A future keeps what this decision has already chosen: a coworker held back starts nothing
+/// before its hold ends, and one that starts takes its turn in the area first.
+#[test]
+fn a_future_keeps_the_coworkers_choices_of_the_same_decision() {
+    use Choice::Start;
+    let set = tandem_core::task::parse(TURN, "turn.toml").expect("parses");
+    let (robot, human) = (0, 1);
+    let params = PlanParams::default();
+    let problem = Problem::new(&set, &params).expect("problem");
+    let plan = repair::serial(&problem, None).expect("a plan");
+    let state = JobState::with_priority(set.clone(), vec![human, robot]);
+    let cell = future::Cell::new(&state, &plan, 1.0);
+    let ticks = |t: usize, _: usize| if t == 0 { [5, 3, 1] } else { [1, 5, 1] };
+    let play = |decided: &[(usize, Choice)]| cell.makespan(ticks, |_, _| false, decided);
+    // Both at 0, the human first: its execution is fixed at [5, 8) and the robot's, which
+    // does not fit before it, at [8, 13).
+    assert_eq!(play(&[(human, Start(0)), (robot, Start(1))]), Some(14));
+    // A human not named follows its plan, which starts it now.
+    assert_eq!(play(&[(robot, Start(1))]), Some(14));
+    // Held for a tick, the human finds the robot's execution fixed at [1, 6) and goes after.
+    assert_eq!(
+        play(&[(human, Choice::WaitUntil(1)), (robot, Start(1))]),
+        Some(10)
+    );
+}
+
+/// On the two-task job, where the human (served first) must let the robot's execution go
+/// first, `cobos` holds the human back for a tick and realises the optimum, 10 s, whether the
+/// idle agents choose together or in turn; starting the human at once would give 14 s.
+#[test]
+fn the_rollout_holds_the_human_back_a_tick_for_the_robots_turn() {
+    let set = tandem_core::task::parse(TURN, "turn.toml").expect("parses");
+    for method in ["cobos", "cobos:joint=false"] {
+        let scenario = Scenario::draw(&set, 0, Seeds::paper(0, 0, 0), false, Response::Paper);
+        let world = WorldConfig {
+            priority: Some(vec![1, 0]),
+            ..Default::default()
+        };
+        let policy = methods::build(method, &scenario, methods::Budget::default()).expect(method);
+        let e = sim::run(&scenario, policy, &world).expect("runs");
+        check_physics(&scenario, &e.actual);
+        assert_eq!(e.makespan, 10.0, "{method}");
+        assert_eq!(e.actual[0].start, 1, "{method}: the human's start");
+    }
+}
+
+/// The futures draw answers only where an agent may decline: with det_job nobody may, and
+/// `answers=false` gives the same episodes to the tick. Without det_job the answers change
+/// some of them.
+#[test]
+fn answers_are_drawn_only_where_a_task_may_be_declined() {
+    let mut changed = 0;
+    for (dist, det_job) in (0..3).flat_map(|d| [(d, true), (d, false)]) {
+        let set = generate::case(8, dist).expect("case 8");
+        let scenario = Scenario::draw(
+            &set,
+            draws::case_scenario(8, dist),
+            Seeds::paper(dist, 1, 0),
+            det_job,
+            Response::Paper,
+        );
+        let world = WorldConfig {
+            priority: methods::human_first(&set),
+            ..Default::default()
+        };
+        let run = |method: &str| {
+            let policy =
+                methods::build(method, &scenario, methods::Budget::default()).expect("method");
+            let e = sim::run(&scenario, policy, &world).expect("runs");
+            check_physics(&scenario, &e.actual);
+            e.actual
+        };
+        let (drawn, accepted) = (
+            run("cobos:rollout=32"),
+            run("cobos:rollout=32:answers=false"),
+        );
+        if det_job {
+            assert_eq!(drawn, accepted, "dist seed {dist}");
+        } else {
+            changed += usize::from(drawn != accepted);
+        }
+    }
+    assert!(changed > 0, "the answers never changed an episode");
 }

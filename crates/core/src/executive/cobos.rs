@@ -10,7 +10,7 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +41,11 @@ pub enum Dispatch {
         margin: f64,
     },
 }
+
+/// The most combinations of alternatives that agents choosing together score
+/// ([`CobosConfig::joint`]): two agents with six candidates and waiting each make 49. Beyond
+/// it (three or more agents idle at once), they choose in turn.
+pub const MAX_JOINT: usize = 64;
 
 /// The default node limit of a re-plan: what ends a solve, so that plans do not depend on the
 /// machine (the paper's cases need at most a few thousand nodes to prove a plan).
@@ -89,6 +94,15 @@ pub struct CobosConfig {
     pub elapsed: bool,
     /// How the rollout plays a sampled future out ([`Future`]).
     pub future: Future,
+    /// In the cell's futures (`future=world`): the agents idle at a decision choose together,
+    /// every combination of their alternatives scored in the same futures. Otherwise they
+    /// choose in the executive's priority order, each supposing that the coworkers after it
+    /// follow their plans.
+    pub joint: bool,
+    /// In the cell's futures: each sample also draws the answers of an agent that may
+    /// decline a task, so that a start that may be declined is charged what a rejection
+    /// costs. Otherwise every offer is accepted in the futures.
+    pub answers: bool,
 }
 
 /// How [`Dispatch::Rollout`] plays out the rest of the job in each sample.
@@ -178,6 +192,8 @@ impl Default for CobosConfig {
             hold: Hold::Never,
             elapsed: false,
             future: Future::Plan,
+            joint: false,
+            answers: false,
         }
     }
 }
@@ -474,8 +490,75 @@ impl Cobos {
             .min_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
     }
 
-    /// [`Dispatch::Rollout`]: the candidate with the best mean sampled objective, or, with
-    /// [`Hold::Rollout`], waiting for the plan's start of the first one when that is better.
+    /// The first available tasks of `agent`'s own plan, at most `max_candidates`, in the
+    /// plan's order (the plan's own choice first), and the plan's start of the first.
+    fn plan_candidates(
+        &self,
+        job: &JobState,
+        agent: AgentIdx,
+        taken: &[TaskIdx],
+        max_candidates: usize,
+    ) -> Option<(Vec<TaskIdx>, f64)> {
+        let plan = self.schedule.as_ref()?;
+        let mut candidates: Vec<TaskIdx> = (0..plan.tasks.len())
+            .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
+            .filter(|&t| job.is_available(t) && job.may_do(t, agent))
+            .collect();
+        candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
+        candidates.truncate(max_candidates.max(1));
+        let first = *candidates.first()?;
+        Some((
+            candidates,
+            plan.tasks[first].start as f64 * self.config.params.tick,
+        ))
+    }
+
+    /// One duration draw per task, option and phase of `planning`, with each phase under way
+    /// drawn given that it has lasted so far.
+    fn sample_durations(&mut self, job: &JobState, planning: &TaskSet) -> Vec<Vec<[f64; 3]>> {
+        let tick = self.config.params.tick;
+        let mut table = per_phase(planning, |d| d.sample(&mut self.rng));
+        for (t, o, k, elapsed) in phases_under_way(job, planning) {
+            let d = &planning.tasks[t].options[o].duration[k];
+            let mut draw = table[t][o][k];
+            for _ in 0..16 {
+                if draw > elapsed {
+                    break;
+                }
+                draw = d.sample(&mut self.rng);
+            }
+            table[t][o][k] = draw.max(elapsed + tick);
+        }
+        table
+    }
+
+    /// With [`CobosConfig::answers`], one answer per task and option of `planning` that may
+    /// be declined: whether its agent would reject the task if asked. Drawn only where it may,
+    /// so that the duration draws of a job without rejections do not move; without the
+    /// setting, every answer is an acceptance.
+    fn sample_answers(&mut self, planning: &TaskSet) -> Vec<Vec<bool>> {
+        if !self.config.answers {
+            return planning
+                .tasks
+                .iter()
+                .map(|t| vec![false; t.options.len()])
+                .collect();
+        }
+        planning
+            .tasks
+            .iter()
+            .map(|task| {
+                task.options
+                    .iter()
+                    .map(|o| o.reject > 0.0 && self.rng.random::<f64>() < o.reject)
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// [`Dispatch::Rollout`] in the plan's layout (`future=plan`): the candidate with the
+    /// best mean sampled objective, or, with [`Hold::Rollout`], waiting for the plan's start
+    /// of the first one when that is better.
     fn rollout_pick(
         &mut self,
         job: &JobState,
@@ -485,16 +568,10 @@ impl Cobos {
         max_candidates: usize,
         margin: f64,
     ) -> Option<Pick> {
-        let plan = self.schedule.as_ref()?;
-        let mut candidates: Vec<TaskIdx> = (0..plan.tasks.len())
-            .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
-            .filter(|&t| job.is_available(t) && job.may_do(t, agent))
-            .collect();
-        candidates.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
-        candidates.truncate(max_candidates.max(1));
+        let (candidates, planned_start) =
+            self.plan_candidates(job, agent, taken, max_candidates)?;
+        let first = candidates[0];
         let tick = self.config.params.tick;
-        let first = *candidates.first()?;
-        let planned_start = plan.tasks[first].start as f64 * tick;
         let may_wait = self.config.hold == Hold::Rollout && planned_start > job.now() + 1e-9;
         if candidates.len() <= 1 && !may_wait {
             return Some(Pick::Start(first));
@@ -508,50 +585,9 @@ impl Cobos {
             Some(s) => validate(p, &s).map_or(i64::MAX / 1024, |e| e.objective),
             None => i64::MAX / 1024,
         };
-        // The cell's futures start from the same observed cell in every sample.
-        let cell =
-            (self.config.future == Future::World).then(|| future::Cell::new(job, plan, tick));
         for _ in 0..samples {
-            let mut table = per_phase(&planning, |d| d.sample(&mut self.rng));
-            // A phase under way lasts longer than it has so far: draw it given that.
-            for (t, o, k, elapsed) in phases_under_way(job, &planning) {
-                let d = &planning.tasks[t].options[o].duration[k];
-                let mut draw = table[t][o][k];
-                for _ in 0..16 {
-                    if draw > elapsed {
-                        break;
-                    }
-                    draw = d.sample(&mut self.rng);
-                }
-                table[t][o][k] = draw.max(elapsed + tick);
-            }
-            if let Some(cell) = &cell {
-                // In whole ticks, at least one, as the world draws its durations. Every agent
-                // the future asks about is one the planning set allows (the plan's or the
-                // one a task is under way with), so the option is always there.
-                let ticks = |t: TaskIdx, a: AgentIdx| -> [i64; 3] {
-                    let o = planning.tasks[t]
-                        .options
-                        .iter()
-                        .position(|o| o.agent == a)
-                        .unwrap_or(0);
-                    table[t][o].map(|x| ((x / tick).round() as i64).max(1))
-                };
-                // Scored by the makespan alone: the plan the queues come from has already
-                // weighed the rejections.
-                let play = |choice| {
-                    cell.makespan(ticks, taken, agent, choice)
-                        .map_or(i64::MAX / 1024, |m| m * OBJECTIVE_SCALE)
-                };
-                if may_wait {
-                    score[candidates.len()] +=
-                        play(Choice::WaitUntil((planned_start / tick).round() as i64));
-                }
-                for (i, &c) in candidates.iter().enumerate() {
-                    score[i] += play(Choice::Start(c));
-                }
-                continue;
-            }
+            let table = self.sample_durations(job, &planning);
+            let plan = self.schedule.as_ref()?;
             let params = PlanParams {
                 estimate: Estimate::Seconds(table),
                 ..self.config.params.clone()
@@ -588,6 +624,120 @@ impl Cobos {
         } else {
             Pick::Start(candidates[best])
         })
+    }
+
+    /// [`Dispatch::Rollout`] in the cell's futures (`future=world`), for the idle `agents` at
+    /// once: each agent's alternatives are its plan's first available tasks started now
+    /// and, with [`Hold::Rollout`], waiting for the plan's start of the first. Every
+    /// combination of the agents' alternatives is played out in the same sampled futures,
+    /// after the choices `earlier` made in this decision, and the one with the smallest mean
+    /// makespan wins. So an agent's start is scored knowing what a coworker choosing with it
+    /// does in the same tick (waiting, or taking the area first), not supposing that the
+    /// coworker follows its plan. The plans' own choices are overruled only for a mean gain
+    /// of more than `margin` ticks. `None` when there are more than [`MAX_JOINT`]
+    /// combinations.
+    #[allow(clippy::too_many_arguments)]
+    fn rollout_together(
+        &mut self,
+        job: &JobState,
+        agents: &[AgentIdx],
+        taken: &[TaskIdx],
+        earlier: &[(AgentIdx, Choice)],
+        samples: usize,
+        max_candidates: usize,
+        margin: f64,
+    ) -> Option<Vec<(AgentIdx, Pick)>> {
+        let tick = self.config.params.tick;
+        let now = job.now();
+        // Each agent's alternatives, its plan's own choice first, with the pick each means.
+        let mut options: Vec<(AgentIdx, Vec<(Choice, Pick)>)> = Vec::new();
+        for &agent in agents {
+            let Some((candidates, planned_start)) =
+                self.plan_candidates(job, agent, taken, max_candidates)
+            else {
+                continue;
+            };
+            let mut alts: Vec<(Choice, Pick)> = candidates
+                .iter()
+                .map(|&t| (Choice::Start(t), Pick::Start(t)))
+                .collect();
+            if self.config.hold == Hold::Rollout && planned_start > now + 1e-9 {
+                let until = (planned_start / tick).round() as i64;
+                alts.push((Choice::WaitUntil(until), Pick::Wait(planned_start)));
+            }
+            options.push((agent, alts));
+        }
+        let plans_choice = |options: &[(AgentIdx, Vec<(Choice, Pick)>)]| {
+            options.iter().map(|(a, alts)| (*a, alts[0].1)).collect()
+        };
+        let combinations = options
+            .iter()
+            .try_fold(1usize, |n, (_, alts)| n.checked_mul(alts.len()))
+            .filter(|&n| n <= MAX_JOINT)?;
+        if combinations <= 1 {
+            return Some(plans_choice(&options));
+        }
+        // Combination `i` gives each agent the alternative of its digit of `i`, the first
+        // agent's digit varying fastest; combination 0 is the plans' own choices.
+        let choices_of = |mut i: usize| -> Vec<(AgentIdx, Choice)> {
+            let chosen = options.iter().map(|(a, alts)| {
+                let pick = alts[i % alts.len()].0;
+                i /= alts.len();
+                (*a, pick)
+            });
+            earlier.iter().copied().chain(chosen).collect()
+        };
+        let planning = Cobos::planning_set(job);
+        let tables: Vec<_> = (0..samples)
+            .map(|_| {
+                let durations = self.sample_durations(job, &planning);
+                (durations, self.sample_answers(&planning))
+            })
+            .collect();
+        let plan = self.schedule.as_ref()?;
+        // Every future starts from the same observed cell.
+        let cell = future::Cell::new(job, plan, tick);
+        let mut score = vec![0i64; combinations];
+        for (table, answers) in &tables {
+            // In whole ticks, at least one, as the world draws its durations. Every agent the
+            // future asks about is one the planning set allows (the plan's or the one a task
+            // is under way with), so the option is always there.
+            let ticks = |t: TaskIdx, a: AgentIdx| -> [i64; 3] {
+                let o = planning.tasks[t]
+                    .options
+                    .iter()
+                    .position(|o| o.agent == a)
+                    .unwrap_or(0);
+                table[t][o].map(|x| ((x / tick).round() as i64).max(1))
+            };
+            let declines = |t: TaskIdx, a: AgentIdx| {
+                planning.tasks[t]
+                    .options
+                    .iter()
+                    .position(|o| o.agent == a)
+                    .is_some_and(|o| answers[t][o])
+            };
+            // Scored by the makespan: a rejection's cost is the tick it takes and the task's
+            // turn with the coworker.
+            for (i, s) in score.iter_mut().enumerate() {
+                *s += cell
+                    .makespan(ticks, declines, &choices_of(i))
+                    .map_or(i64::MAX / 1024, |m| m * OBJECTIVE_SCALE);
+            }
+        }
+        let best = (1..combinations)
+            .min_by_key(|&i| (score[i], i))
+            .filter(|&i| {
+                (score[0] - score[i]) as f64 / (samples as f64 * OBJECTIVE_SCALE as f64) > margin
+            })
+            .unwrap_or(0);
+        let mut i = best;
+        let picks = options.iter().map(|(a, alts)| {
+            let pick = alts[i % alts.len()].1;
+            i /= alts.len();
+            (*a, pick)
+        });
+        Some(picks.collect())
     }
 
     /// Without a plan: the shortest available task (the fallback of last resort).
@@ -686,12 +836,32 @@ impl Policy for Cobos {
         let mut commands = Vec::new();
         let mut taken = Vec::new();
         let mut holds: Vec<f64> = Vec::new();
-        for &agent in job.priority() {
-            if !job.is_idle(agent) {
-                continue;
+        let tick = self.config.params.tick;
+        let idle: Vec<AgentIdx> = job
+            .priority()
+            .iter()
+            .copied()
+            .filter(|&a| job.is_idle(a))
+            .collect();
+        // In the cell's futures with `joint`, the idle agents choose together (in turn when
+        // there are too many combinations).
+        let world = self.config.future == Future::World && self.schedule.is_some();
+        let together = match self.config.dispatch {
+            Dispatch::Rollout {
+                samples,
+                candidates,
+                margin,
+            } if world && self.config.joint => {
+                self.rollout_together(job, &idle, &[], &[], samples, candidates, margin)
             }
-            let pick = match self.schedule {
-                Some(_) => match self.config.dispatch {
+            _ => None,
+        };
+        // This decision's choices so far, which the cell's futures of the agents after keep.
+        let mut decided: Vec<(AgentIdx, Choice)> = Vec::new();
+        for &agent in &idle {
+            let pick = match (&together, &self.schedule) {
+                (Some(picks), _) => picks.iter().find(|(a, _)| *a == agent).map(|&(_, p)| p),
+                (None, Some(_)) => match self.config.dispatch {
                     Dispatch::FirstAvailable => {
                         self.next_in_plan(job, agent, &taken).map(Pick::Start)
                     }
@@ -699,12 +869,28 @@ impl Policy for Cobos {
                         samples,
                         candidates,
                         margin,
+                    } if world => self
+                        .rollout_together(
+                            job,
+                            &[agent],
+                            &taken,
+                            &decided,
+                            samples,
+                            candidates,
+                            margin,
+                        )
+                        .and_then(|picks| picks.first().map(|&(_, p)| p)),
+                    Dispatch::Rollout {
+                        samples,
+                        candidates,
+                        margin,
                     } => self.rollout_pick(job, agent, &taken, samples, candidates, margin),
                 },
-                None => Cobos::greedy_pick(job, agent, &taken).map(Pick::Start),
+                (None, None) => Cobos::greedy_pick(job, agent, &taken).map(Pick::Start),
             };
             if let Some(Pick::Wait(until)) = pick {
                 holds.push(until);
+                decided.push((agent, Choice::WaitUntil((until / tick).round() as i64)));
                 continue;
             }
             if let Some(Pick::Start(task)) = pick {
@@ -717,16 +903,17 @@ impl Policy for Cobos {
                         && (self.config.hold == Hold::Plan || self.takes_turn(job, task, &taken))
                     {
                         holds.push(start);
+                        decided.push((agent, Choice::WaitUntil((start / tick).round() as i64)));
                         continue;
                     }
                 }
                 taken.push(task);
+                decided.push((agent, Choice::Start(task)));
                 commands.push(job.hand_over(task, agent));
             }
         }
         // An agent left idle while a task it could do is available asks again next tick: the
         // plan may give it that task once time has moved on (the paper re-solves every tick).
-        let tick = self.config.params.tick;
         let waiting = job.priority().iter().any(|&a| {
             job.is_idle(a)
                 && !commands.iter().any(|c| c.agent() == a)

@@ -2,6 +2,10 @@
 //! the first available task of its own plan, and each start fixes the task's execution window
 //! against the coworkers' tasks under way (the paper's reservation rule for the shared area).
 //!
+//! An agent that may decline a task answers when it would start it: one that rejects is free
+//! again a tick later, and the task joins the queue of the coworker who may do it, in the
+//! plan's order (a re-plan gives it to them).
+//!
 //! The rollout dispatch scores its alternatives in such futures (`future=world`), where a
 //! plan's layout would place every task as early as the plan's resources allow.
 
@@ -43,7 +47,6 @@ struct UnderWay {
 /// per decision, then played out once per sample and alternative.
 pub struct Cell<'a> {
     job: &'a JobState,
-    plan: &'a Schedule,
     now: i64,
     /// The start tick of every started task.
     started: Vec<Option<i64>>,
@@ -54,6 +57,11 @@ pub struct Cell<'a> {
     under_way: Vec<UnderWay>,
     /// Each agent's tasks of its own plan not started, in the plan's order.
     queue: Vec<Vec<TaskIdx>>,
+    /// Where an agent that would be asked about a task goes if it declines: the coworker
+    /// who gets the task (`None` where the agent is not asked).
+    fallback: Vec<Vec<Option<AgentIdx>>>,
+    /// The plan's order of the tasks, for a declined task's place in its new queue.
+    order: Vec<(i64, i64, TaskIdx)>,
 }
 
 impl<'a> Cell<'a> {
@@ -104,17 +112,39 @@ impl<'a> Cell<'a> {
                 queue[c.agent].push(t);
             }
         }
+        let order: Vec<_> = (0..plan.tasks.len())
+            .map(|t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
+            .collect();
         for q in &mut queue {
-            q.sort_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t));
+            q.sort_by_key(|&t| order[t]);
         }
+        // As the executive hands over: an offer where the agent may decline and another may
+        // do the task; an answer already given is not asked for again.
+        let fallback = (0..set.tasks.len())
+            .map(|t| {
+                (0..agents)
+                    .map(|a| {
+                        let open = matches!(
+                            job.tasks()[t].status,
+                            Status::Waiting | Status::Offered { .. }
+                        );
+                        let asked = set.tasks[t].option_for(a).is_some_and(|o| o.reject > 0.0);
+                        (open && asked)
+                            .then(|| job.allowed(t).find(|&b| b != a))
+                            .flatten()
+                    })
+                    .collect()
+            })
+            .collect();
         Cell {
             job,
-            plan,
             now: at(job.now()),
             started,
             done,
             under_way,
             queue,
+            fallback,
+            order,
         }
     }
 
@@ -122,15 +152,15 @@ impl<'a> Cell<'a> {
     /// (a task no agent of the plan can start).
     ///
     /// `ticks(t, a)` gives the sampled phase lengths of task `t` for agent `a`, in ticks; a
-    /// phase under way must already be drawn given how long it has lasted. `taken` are the
-    /// tasks handed over earlier in this decision (they start now, with their plan's agent),
-    /// and `choice` is what `agent` does now.
+    /// phase under way must already be drawn given how long it has lasted. `declines(t, a)`
+    /// says whether agent `a`, if asked, rejects task `t` in this future. `decided` says
+    /// what agents do now: the choices made earlier in this decision (a task handed over, an
+    /// agent held back), and last the one being scored. An agent not named follows its plan.
     pub fn makespan(
         &self,
         ticks: impl Fn(TaskIdx, AgentIdx) -> [i64; 3],
-        taken: &[TaskIdx],
-        agent: AgentIdx,
-        choice: Choice,
+        declines: impl Fn(TaskIdx, AgentIdx) -> bool,
+        decided: &[(AgentIdx, Choice)],
     ) -> Option<i64> {
         let set = self.job.set();
         let agents = set.agents.len();
@@ -170,19 +200,21 @@ impl<'a> Cell<'a> {
         let mut queue = self.queue.clone();
         let mut left = started.iter().filter(|s| s.is_none()).count();
         let mut hold_until = vec![i64::MIN; agents];
+        // A declined task reaches its new agent's executive a tick later.
+        let mut not_before = vec![i64::MIN; set.tasks.len()];
+        let mut asked = vec![false; set.tasks.len()];
         let mut forced: Vec<Option<TaskIdx>> = vec![None; agents];
-        for &t in taken {
-            forced[self.plan.tasks[t].agent] = Some(t);
-        }
-        match choice {
-            Choice::Start(t) => forced[agent] = Some(t),
-            Choice::WaitUntil(until) => hold_until[agent] = until,
+        for &(a, choice) in decided {
+            match choice {
+                Choice::Start(t) => forced[a] = Some(t),
+                Choice::WaitUntil(until) => hold_until[a] = until,
+            }
         }
         let mut t = now;
-        // Every round starts at least one task or moves time on to a change, and there are at
-        // most as many starts as tasks, so this bound is never reached in a well-formed
-        // future.
-        for _ in 0..(4 * set.tasks.len() + 8) * (agents + 1) {
+        // Every round starts or declines at least one task, or moves time on to a change;
+        // each task starts once and is declined at most once, so this bound is never reached
+        // in a well-formed future.
+        for _ in 0..(6 * set.tasks.len() + 8) * (agents + 1) {
             if left == 0 {
                 break;
             }
@@ -193,6 +225,7 @@ impl<'a> Cell<'a> {
                 }
                 let ready = |k: TaskIdx| {
                     started[k].is_none()
+                        && not_before[k] <= t
                         && set.tasks[k]
                             .after
                             .iter()
@@ -206,6 +239,19 @@ impl<'a> Cell<'a> {
                     continue;
                 };
                 queue[a].retain(|&q| q != k);
+                moved = true;
+                if let Some(b) = self.fallback[k][a].filter(|_| !asked[k]) {
+                    asked[k] = true;
+                    if declines(k, a) {
+                        // Asked and declined: the agent is free at the next tick, and the
+                        // task goes to its coworker.
+                        hold_until[a] = t + 1;
+                        not_before[k] = t + 1;
+                        let at = queue[b].partition_point(|&q| self.order[q] < self.order[k]);
+                        queue[b].insert(at, k);
+                        continue;
+                    }
+                }
                 let [p, e, c] = ticks(k, a);
                 let others = current
                     .iter()
@@ -221,7 +267,6 @@ impl<'a> Cell<'a> {
                 });
                 started[k] = Some(t);
                 left -= 1;
-                moved = true;
             }
             if left == 0 {
                 break;

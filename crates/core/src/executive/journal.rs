@@ -75,6 +75,12 @@ pub struct PolicySpec {
     /// [`CobosConfig::future`]. Written only when set, as `hold` is.
     #[serde(default, skip_serializing_if = "is_plan")]
     pub future: Future,
+    /// [`CobosConfig::joint`]. Written only when set, as `hold` is.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub joint: bool,
+    /// [`CobosConfig::answers`]. Written only when set, as `hold` is.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub answers: bool,
 }
 
 fn is_plan(future: &Future) -> bool {
@@ -122,6 +128,8 @@ impl PolicySpec {
             hold: config.hold,
             elapsed: config.elapsed,
             future: config.future,
+            joint: config.joint,
+            answers: config.answers,
         })
     }
 
@@ -177,6 +185,8 @@ impl PolicySpec {
             hold: self.hold,
             elapsed: self.elapsed,
             future: self.future,
+            joint: self.joint,
+            answers: self.answers,
         }
     }
 }

@@ -68,6 +68,10 @@ pub enum Method {
         elapsed: bool,
         /// How the rollout plays a sampled future out ([`Future`]).
         future: Future,
+        /// In the cell's futures, the idle agents choose together ([`CobosConfig::joint`]).
+        joint: bool,
+        /// The cell's futures draw the human's answers ([`CobosConfig::answers`]).
+        answers: bool,
     },
     Ra,
     Md,
@@ -89,6 +93,8 @@ pub fn improved() -> Method {
         hold: Hold::Rollout,
         elapsed: true,
         future: Future::World,
+        joint: false,
+        answers: false,
     }
 }
 
@@ -103,11 +109,13 @@ pub fn paper() -> Method {
         hold: Hold::Never,
         elapsed: false,
         future: Future::Plan,
+        joint: false,
+        answers: false,
     }
 }
 
 /// The method names and settings, for messages.
-const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout:elapsed=true|false:future=plan|world)";
+const SPEC: &str = "cobos, cobos-paper, ra, md or da (cobos:estimate=mean|sample|qNN|truth:lambda=X:overrun=true|false:rollout=N:margin=X:hold=false|true|area|rollout:elapsed=true|false:future=plan|world:joint=true|false:answers=true|false)";
 
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum UnknownMethod {
@@ -152,6 +160,8 @@ impl Method {
                 hold,
                 elapsed,
                 future,
+                joint,
+                answers,
             } = &mut method
             else {
                 return Err(bad());
@@ -185,6 +195,8 @@ impl Method {
                 }
                 "overrun" => *overrun = value.parse().map_err(|_| bad())?,
                 "elapsed" => *elapsed = value.parse().map_err(|_| bad())?,
+                "joint" => *joint = value.parse().map_err(|_| bad())?,
+                "answers" => *answers = value.parse().map_err(|_| bad())?,
                 "future" => {
                     *future = match value {
                         "plan" => Future::Plan,
@@ -264,6 +276,8 @@ pub fn build(
             hold,
             elapsed,
             future,
+            joint,
+            answers,
         } => {
             let estimate = match estimate {
                 PlanEstimate::Mean => Estimate::Mean,
@@ -298,6 +312,8 @@ pub fn build(
                 hold,
                 elapsed,
                 future,
+                joint,
+                answers,
                 // The authors' planner model goes with their method's name, whatever its
                 // settings; `cobos` plans in the spec's model.
                 authors: name
