@@ -80,21 +80,22 @@ pub enum Method {
 
 /// Our `cobos` defaults, chosen by the numbers in docs/study.md: plan on the mixture means
 /// (a phase under way at its mean given how long it has lasted) with the rejection term
-/// (lambda 1), re-plan on overruns, and dispatch by a 32-sample rollout, its futures played
-/// out as the cell runs them, that overrules the plan's next task, or holds it back until the
-/// plan's start, for a mean gain of over a quarter of a tick.
+/// (lambda 1), re-plan on overruns, and dispatch by a 128-sample rollout, its futures played
+/// out as the cell runs them (answers drawn, the idle agents choosing together), that
+/// overrules the plan's next tasks, or holds them back until the plan's start, for a mean
+/// gain of over a quarter of a tick.
 pub fn improved() -> Method {
     Method::Cobos {
         estimate: PlanEstimate::Mean,
         lambda: 1.0,
         overrun: true,
-        rollout: 32,
+        rollout: 128,
         margin: 0.25,
         hold: Hold::Rollout,
         elapsed: true,
         future: Future::World,
-        joint: false,
-        answers: false,
+        joint: true,
+        answers: true,
     }
 }
 
