@@ -238,15 +238,12 @@ fn response_times_delay_the_human() {
     let _ = Phase::Execution;
 }
 
-#[test]
-fn the_reservation_rule_gives_the_area_to_the_earlier_starter() {
-    // Two agents, one task each, both executing in the area, both started at 0 (the human
-    // first). The robot is ready first, but its execution would overlap the human's planned
-    // window: under the paper's reservation it waits for the human's to end; first-ready lets
-    // it go, and the human waits instead.
-    let text = r#"
+/// Two tasks, one for each agent, both executing in the area. The robot's is ready first, and
+/// the human's preparation is long: the robot goes first only if the human starts a tick after
+/// it.
+const TURN: &str = r#"
 version = 1
-name = "two"
+name = "turn"
 agents = ["robot", "human"]
 resources = ["area"]
 [defaults]
@@ -266,7 +263,14 @@ preparation = 1
 execution = 5
 completion = 1
 "#;
-    let set = tandem_core::task::parse(text, "two.toml").expect("parses");
+
+#[test]
+fn the_reservation_rule_gives_the_area_to_the_earlier_starter() {
+    // Two agents, one task each, both executing in the area, both started at 0 (the human
+    // first). The robot is ready first, but its execution would overlap the human's planned
+    // window: under the paper's reservation it waits for the human's to end; first-ready lets
+    // it go, and the human waits instead.
+    let set = tandem_core::task::parse(TURN, "turn.toml").expect("parses");
     for (area, human_exec, robot_exec, makespan) in [
         (AreaRule::Reservation, 5, 8, 14.0),
         (AreaRule::FirstReady, 6, 1, 10.0),
@@ -562,31 +566,6 @@ fn a_future_played_out_with_the_truth_ends_with_the_worlds_episode() {
         "only {declined} rejections: the answers go untested"
     );
 }
-
-/// Two tasks, one an agent, both executing in the area. The robot's is ready first, and the
-/// human's preparation is long: the robot goes first only if the human starts a tick after it.
-const TURN: &str = r#"
-version = 1
-name = "turn"
-agents = ["robot", "human"]
-resources = ["area"]
-[defaults]
-resources = { execution = ["area"] }
-[[task]]
-id = "h"
-agents = ["human"]
-[task.duration.human]
-preparation = 5
-execution = 3
-completion = 1
-[[task]]
-id = "r"
-agents = ["robot"]
-[task.duration.robot]
-preparation = 1
-execution = 5
-completion = 1
-"#;
 
 /// A future keeps what this decision has already chosen: a coworker held back starts nothing
 /// before its hold ends, and one that starts takes its turn in the area first.

@@ -19,7 +19,7 @@ use crate::scheduler::{
     AutoSolver, Ended, Estimate, OBJECTIVE_SCALE, Observed, PlanParams, Problem, Schedule,
     SolveSettings, Solver, repair, validate,
 };
-use crate::task::{AgentIdx, Duration as PhaseDuration, TaskIdx, TaskSet};
+use crate::task::{AgentIdx, Duration as PhaseDuration, TaskIdx, TaskOption, TaskSet};
 
 use super::future::{self, Choice};
 use super::{Decision, Event, JobState, PlanStats, Policy, Status};
@@ -537,23 +537,10 @@ impl Cobos {
     /// so that the duration draws of a job without rejections do not move; without the
     /// setting, every answer is an acceptance.
     fn sample_answers(&mut self, planning: &TaskSet) -> Vec<Vec<bool>> {
-        if !self.config.answers {
-            return planning
-                .tasks
-                .iter()
-                .map(|t| vec![false; t.options.len()])
-                .collect();
-        }
-        planning
-            .tasks
-            .iter()
-            .map(|task| {
-                task.options
-                    .iter()
-                    .map(|o| o.reject > 0.0 && self.rng.random::<f64>() < o.reject)
-                    .collect()
-            })
-            .collect()
+        let drawn = self.config.answers;
+        per_option(planning, |o| {
+            drawn && o.reject > 0.0 && self.rng.random::<f64>() < o.reject
+        })
     }
 
     /// [`Dispatch::Rollout`] in the plan's layout (`future=plan`): the candidate with the
@@ -756,21 +743,21 @@ impl Cobos {
     }
 }
 
+/// A value per task and option of `planning`, in that order (the order of any draws).
+fn per_option<T>(planning: &TaskSet, mut value: impl FnMut(&TaskOption) -> T) -> Vec<Vec<T>> {
+    planning
+        .tasks
+        .iter()
+        .map(|task| task.options.iter().map(&mut value).collect())
+        .collect()
+}
+
 /// A value per task, option and phase of `planning`, in that order (the order of any draws).
 fn per_phase(
     planning: &TaskSet,
     mut value: impl FnMut(&PhaseDuration) -> f64,
 ) -> Vec<Vec<[f64; 3]>> {
-    planning
-        .tasks
-        .iter()
-        .map(|task| {
-            task.options
-                .iter()
-                .map(|o| std::array::from_fn(|k| value(&o.duration[k])))
-                .collect()
-        })
-        .collect()
+    per_option(planning, |o| std::array::from_fn(|k| value(&o.duration[k])))
 }
 
 /// Each phase under way: its task, the option of `planning` that its agent runs, the phase's
