@@ -483,11 +483,8 @@ impl Cobos {
 
     /// The next task of `agent` in the plan that it can take now.
     fn next_in_plan(&self, job: &JobState, agent: AgentIdx, taken: &[TaskIdx]) -> Option<TaskIdx> {
-        let plan = self.schedule.as_ref()?;
-        (0..plan.tasks.len())
-            .filter(|&t| plan.tasks[t].agent == agent && !taken.contains(&t))
-            .filter(|&t| job.is_available(t) && job.may_do(t, agent))
-            .min_by_key(|&t| (plan.tasks[t].start, plan.tasks[t].execution_start, t))
+        self.plan_candidates(job, agent, taken, 1)
+            .map(|(candidates, _)| candidates[0])
     }
 
     /// The first available tasks of `agent`'s own plan, at most `max_candidates`, in the
@@ -654,27 +651,51 @@ impl Cobos {
             }
             options.push((agent, alts));
         }
-        let plans_choice = |options: &[(AgentIdx, Vec<(Choice, Pick)>)]| {
-            options.iter().map(|(a, alts)| (*a, alts[0].1)).collect()
-        };
         let combinations = options
             .iter()
             .try_fold(1usize, |n, (_, alts)| n.checked_mul(alts.len()))
             .filter(|&n| n <= MAX_JOINT)?;
-        if combinations <= 1 {
-            return Some(plans_choice(&options));
-        }
         // Combination `i` gives each agent the alternative of its digit of `i`, the first
         // agent's digit varying fastest; combination 0 is the plans' own choices.
-        let choices_of = |mut i: usize| -> Vec<(AgentIdx, Choice)> {
-            let chosen = options.iter().map(|(a, alts)| {
-                let pick = alts[i % alts.len()].0;
-                i /= alts.len();
-                (*a, pick)
-            });
-            earlier.iter().copied().chain(chosen).collect()
+        let combination = |mut i: usize| -> Vec<(AgentIdx, (Choice, Pick))> {
+            options
+                .iter()
+                .map(|(a, alts)| {
+                    let alt = alts[i % alts.len()];
+                    i /= alts.len();
+                    (*a, alt)
+                })
+                .collect()
         };
+        let picks = |i: usize| {
+            Some(
+                combination(i)
+                    .into_iter()
+                    .map(|(a, (_, p))| (a, p))
+                    .collect(),
+            )
+        };
+        if combinations <= 1 {
+            return picks(0);
+        }
+        // What each combination has the agents do now, after the choices made earlier.
+        let decided: Vec<Vec<(AgentIdx, Choice)>> = (0..combinations)
+            .map(|i| {
+                let chosen = combination(i).into_iter().map(|(a, (c, _))| (a, c));
+                earlier.iter().copied().chain(chosen).collect()
+            })
+            .collect();
         let planning = Cobos::planning_set(job);
+        // Each task's option index per agent, looked up once instead of in every future.
+        let option_of: Vec<Vec<Option<usize>>> = planning
+            .tasks
+            .iter()
+            .map(|task| {
+                (0..planning.agents.len())
+                    .map(|a| task.options.iter().position(|o| o.agent == a))
+                    .collect()
+            })
+            .collect();
         let tables: Vec<_> = (0..samples)
             .map(|_| {
                 let durations = self.sample_durations(job, &planning);
@@ -690,25 +711,15 @@ impl Cobos {
             // future asks about is one the planning set allows (the plan's or the one a task
             // is under way with), so the option is always there.
             let ticks = |t: TaskIdx, a: AgentIdx| -> [i64; 3] {
-                let o = planning.tasks[t]
-                    .options
-                    .iter()
-                    .position(|o| o.agent == a)
-                    .unwrap_or(0);
+                let o = option_of[t][a].unwrap_or(0);
                 table[t][o].map(|x| ((x / tick).round() as i64).max(1))
             };
-            let declines = |t: TaskIdx, a: AgentIdx| {
-                planning.tasks[t]
-                    .options
-                    .iter()
-                    .position(|o| o.agent == a)
-                    .is_some_and(|o| answers[t][o])
-            };
+            let declines = |t: TaskIdx, a: AgentIdx| option_of[t][a].is_some_and(|o| answers[t][o]);
             // Scored by the makespan: a rejection's cost is the tick it takes and the task's
             // turn with the coworker.
-            for (i, s) in score.iter_mut().enumerate() {
+            for (s, decided) in score.iter_mut().zip(&decided) {
                 *s += cell
-                    .makespan(ticks, declines, &choices_of(i))
+                    .makespan(ticks, declines, decided)
                     .map_or(i64::MAX / 1024, |m| m * OBJECTIVE_SCALE);
             }
         }
@@ -718,13 +729,7 @@ impl Cobos {
                 (score[0] - score[i]) as f64 / (samples as f64 * OBJECTIVE_SCALE as f64) > margin
             })
             .unwrap_or(0);
-        let mut i = best;
-        let picks = options.iter().map(|(a, alts)| {
-            let pick = alts[i % alts.len()].1;
-            i /= alts.len();
-            (*a, pick)
-        });
-        Some(picks.collect())
+        picks(best)
     }
 
     /// Without a plan: the shortest available task (the fallback of last resort).

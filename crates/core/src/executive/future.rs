@@ -122,12 +122,12 @@ impl<'a> Cell<'a> {
         // do the task; an answer already given is not asked for again.
         let fallback = (0..set.tasks.len())
             .map(|t| {
+                let open = matches!(
+                    job.tasks()[t].status,
+                    Status::Waiting | Status::Offered { .. }
+                );
                 (0..agents)
                     .map(|a| {
-                        let open = matches!(
-                            job.tasks()[t].status,
-                            Status::Waiting | Status::Offered { .. }
-                        );
                         let asked = set.tasks[t].option_for(a).is_some_and(|o| o.reject > 0.0);
                         (open && asked)
                             .then(|| job.allowed(t).find(|&b| b != a))
